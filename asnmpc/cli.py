@@ -1,0 +1,142 @@
+"""The ``asnmpc`` command line: Typer commands that compose Hydra configs and run experiments."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from asnmpc.errors import UserError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="Adaptive stochastic NMPC experiment runner.")
+tracks_app = typer.Typer(no_args_is_help=True, help="List, show, plot and import tracks.")
+app.add_typer(tracks_app, name="tracks")
+console = Console()
+err_console = Console(stderr=True)
+
+OverridesArg = typer.Argument(None, help="Hydra overrides, key=value (e.g. sim.duration_s=30 disturbance=paper).")
+
+
+def _compose(options: dict[str, Optional[str]], overrides: Optional[list[str]]):
+    """Map Typer options to Hydra overrides (a group option if one exists, else the group's name key)."""
+    from asnmpc.experiments.config import compose_config
+    from asnmpc.paths import CONF_DIR
+
+    ov: list[str] = []
+    for group, value in options.items():
+        if value is None:
+            continue
+        if (CONF_DIR / group / f"{value}.yaml").is_file():
+            ov.append(f"{group}={value}")
+        else:
+            ov.append(f"{group}.name={value}")
+    ov += list(overrides or [])
+    cfg, node = compose_config(ov)
+    return cfg, node, ov
+
+
+def _table(title: str, rows: list[dict]) -> Table:
+    table = Table(title=title)
+    if rows:
+        for col in rows[0]:
+            table.add_column(str(col))
+        for r in rows:
+            table.add_row(*[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values()])
+    return table
+
+
+@tracks_app.command("list")
+def tracks_list(overrides: Optional[list[str]] = OverridesArg) -> None:
+    """Built-in and imported tracks with length, top speed and lap time."""
+    from asnmpc.experiments.build import track_library
+    from asnmpc.vehicle.ggv import Ggv
+
+    cfg, _, _ = _compose({}, overrides)
+    lib = track_library(cfg)
+    rows = []
+    for name, path in lib.names().items():
+        f = lib.load(name, Ggv(cfg.vehicle.ggv)).figures()
+        kind = "built-in" if path.parent == lib.builtin_dir else "imported"
+        rows.append({"name": name, "kind": kind, "length_m": f["length_m"], "v_max_mps": f["v_max_mps"], "lap_time_s": f["lap_time_s"]})
+    console.print(_table("tracks", rows))
+
+
+@tracks_app.command("show")
+def tracks_show(name: str, overrides: Optional[list[str]] = OverridesArg) -> None:
+    """Figures of one track."""
+    from asnmpc.experiments.build import track_library
+    from asnmpc.vehicle.ggv import Ggv
+
+    cfg, _, _ = _compose({}, overrides)
+    track = track_library(cfg).load(name, Ggv(cfg.vehicle.ggv), cfg.track.v_top_mps)
+    console.print(_table(name, [{"figure": k, "value": v} for k, v in track.figures().items()]))
+    if track.description:
+        console.print(track.description)
+
+
+@tracks_app.command("plot")
+def tracks_plot(name: str, out: Optional[Path] = typer.Option(None, help="PNG file (default: NAME.png here)."), overrides: Optional[list[str]] = OverridesArg) -> None:
+    """Write a PNG of the borders with the race line coloured by speed."""
+    from asnmpc.experiments.build import track_library
+    from asnmpc.experiments.track_plot import plot_track
+    from asnmpc.vehicle.ggv import Ggv
+
+    cfg, _, _ = _compose({}, overrides)
+    track = track_library(cfg).load(name, Ggv(cfg.vehicle.ggv), cfg.track.v_top_mps)
+    path = out or Path(f"{track.name}.png")
+    plot_track(track, path)
+    console.print(f"wrote {path}")
+
+
+@tracks_app.command("import")
+def tracks_import(
+    file: Path = typer.Argument(..., help="TUM-CONTROL track_*.json or TUMFTM racetrack-database .csv"),
+    name: str = typer.Option(..., "--name", help="Name to store the track under."),
+    raceline: Optional[Path] = typer.Option(None, help="TUM-CONTROL reftraj_*.json with the race line and speed."),
+    overwrite: bool = typer.Option(False, help="Replace an imported track of the same name."),
+    overrides: Optional[list[str]] = OverridesArg,
+) -> None:
+    """Convert external track data into the project format in the user track folder."""
+    from asnmpc.experiments.build import track_library
+    from asnmpc.vehicle.ggv import Ggv
+
+    cfg, _, _ = _compose({}, overrides)
+    lib = track_library(cfg)
+    dest = lib.import_file(file, name, Ggv(cfg.vehicle.ggv), raceline, overwrite)
+    f = lib.load(name, Ggv(cfg.vehicle.ggv)).figures()
+    console.print(f"imported '{name}' to {dest}: {f['length_m']} m, v_max {f['v_max_mps']} m/s, lap {f['lap_time_s']} s")
+
+
+@app.command()
+def simulate(
+    track: Optional[str] = typer.Option(None, help="Track name or file (default: monteblanco)."),
+    controller: Optional[str] = typer.Option(None, help="Controller (default: baseline)."),
+    disturbance: Optional[str] = typer.Option(None, help="Disturbance preset: none, paper, feasibility."),
+    seed: Optional[int] = typer.Option(None, help="Noise seed."),
+    overrides: Optional[list[str]] = OverridesArg,
+) -> None:
+    """One closed-loop run; writes a run folder with the log and summary."""
+    from asnmpc.experiments.simulate import simulate as run
+
+    extra = [f"seed={seed}"] if seed is not None else []
+    cfg, node, ov = _compose({"track": track, "controller": controller, "disturbance": disturbance}, [*extra, *(overrides or [])])
+    folder, summary = run(cfg, node, ov)
+    console.print(_table(f"simulate: {cfg.controller.name} on {cfg.track.name}", [{"metric": k, "value": v} for k, v in summary.items()]))
+    console.print(f"run folder: {folder}")
+
+
+def main() -> None:
+    """Entry point: a user's mistake is one line on stderr and exit code 2."""
+    try:
+        app()
+    except UserError as e:
+        err_console.print(f"error: {e}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

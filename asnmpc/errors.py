@@ -1,0 +1,5 @@
+"""The one exception type for a user's mistake: the CLI prints it as one line and exits non-zero."""
+
+
+class UserError(Exception):
+    """Bad input from the user (a file, a config value, a name): message names the thing and what was expected."""

@@ -1,0 +1,1 @@
+"""Experiment layer: run folders, builders from config, and the commands' jobs."""

@@ -1,0 +1,66 @@
+"""Builders: turn a composed ``AppConfig`` into tracks, plants, noise and controllers."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from asnmpc.experiments.config import AppConfig, DisturbanceConfig
+from asnmpc.control.baseline import PurePursuitPI
+from asnmpc.control.base import Controller
+from asnmpc.errors import UserError
+from asnmpc.paths import REPO_ROOT, cache_home, data_home
+from asnmpc.sim.disturbance import NoiseProcess, SigmaRanges
+from asnmpc.track.library import TrackLibrary
+from asnmpc.track.track import Track
+from asnmpc.vehicle.ggv import Ggv
+from asnmpc.vehicle.params import VehicleParams
+
+CONTROLLERS = ("baseline",)
+
+
+def runs_root(cfg: AppConfig) -> Path:
+    return Path(cfg.paths.runs_dir) if cfg.paths.runs_dir else REPO_ROOT / "runs"
+
+
+def cache_dir(cfg: AppConfig) -> Path:
+    return Path(cfg.paths.cache_dir) if cfg.paths.cache_dir else cache_home()
+
+
+def track_library(cfg: AppConfig) -> TrackLibrary:
+    return TrackLibrary(Path(cfg.paths.tracks_dir) if cfg.paths.tracks_dir else data_home() / "tracks")
+
+
+def build_track(cfg: AppConfig) -> Track:
+    return track_library(cfg).load(cfg.track.name, Ggv(cfg.vehicle.ggv), cfg.track.v_top_mps)
+
+
+def build_plant(cfg: AppConfig) -> VehicleParams:
+    """The simulated vehicle: the config's vehicle with ``sim.plant`` overrides (top-level fields)."""
+    known = {f.name for f in dataclasses.fields(VehicleParams)}
+    unknown = set(cfg.sim.plant) - known
+    if unknown:
+        raise UserError(f"sim.plant: unknown vehicle parameters {sorted(unknown)}")
+    return dataclasses.replace(cfg.vehicle, **cfg.sim.plant)
+
+
+def sigma_ranges(d: DisturbanceConfig) -> SigmaRanges:
+    return SigmaRanges({k: (float(v[0]), float(v[1])) if len(v) == 2 else tuple(v) for k, v in d.sigma.items()})
+
+
+def build_noise(cfg: AppConfig, seed: int) -> NoiseProcess | None:
+    """The noise process of the disturbance config, or None for a noise-free run."""
+    ranges = sigma_ranges(cfg.disturbance)
+    if cfg.disturbance.period_s <= 0:
+        raise UserError(f"disturbance.period_s: expected > 0, got {cfg.disturbance.period_s}")
+    if not ranges.ranges or all(hi == 0 for _, hi in ranges.ranges.values()):
+        return None
+    n_steps = int(round(cfg.sim.duration_s / cfg.sim.dt))
+    return NoiseProcess(ranges, n_steps, cfg.sim.dt, cfg.disturbance.period_s, seed)
+
+
+def build_controller(cfg: AppConfig) -> Controller:
+    name = cfg.controller.name
+    if name == "baseline":
+        return PurePursuitPI(cfg.vehicle, dt=cfg.sim.dt)
+    raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)})")

@@ -1,0 +1,107 @@
+"""Run folders: ``runs/<command>/<UTC timestamp>_<track>_<tag>/`` with config, overrides, meta and results.
+
+A folder is assembled under a hidden ``.partial`` name and renamed into place when complete, so a run
+that fails or is interrupted leaves no half-written folder behind.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import shutil
+import subprocess
+import sys
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from collections.abc import Iterator
+
+import yaml
+
+from asnmpc.atomic import write_text_atomic
+from asnmpc.paths import REPO_ROOT
+
+PACKAGES = ("asnmpc", "casadi", "numpy", "scipy", "daqp", "pandas", "torch", "stable-baselines3", "gymnasium", "hydra-core")
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def collect_meta(seeds: dict[str, int | list[int]], command: list[str]) -> dict:
+    """Provenance of a run: git revision and dirty flag, package versions, seeds, CPU and command line."""
+    versions = {}
+    for pkg in PACKAGES:
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    status = _git("status", "--porcelain")
+    return {
+        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "git_revision": _git("rev-parse", "HEAD"),
+        "git_dirty": bool(status) if status is not None else None,
+        "python": sys.version.split()[0],
+        "versions": versions,
+        "seeds": seeds,
+        "cpu": _cpu_model(),
+        "platform": platform.platform(),
+        "command": command,
+    }
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "-" for c in text)[:60]
+
+
+@dataclass
+class RunFolder:
+    """``path``: where to write while the run works; ``final``: where the folder lies once complete."""
+
+    path: Path
+    final: Path
+
+
+@contextmanager
+def run_folder(runs_root: Path, command: str, track: str, tag: str = "") -> Iterator[RunFolder]:
+    """Yield a fresh folder to write into; on success it is renamed to its final name, on error removed."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    name = "_".join(x for x in (stamp, _slug(Path(track).stem), _slug(tag)) if x)
+    parent = Path(runs_root) / command
+    parent.mkdir(parents=True, exist_ok=True)
+    final = parent / name
+    i = 1
+    while final.exists():
+        i += 1
+        final = parent / f"{name}-{i}"
+    tmp = parent / f".{final.name}.partial"
+    tmp.mkdir()
+    try:
+        yield RunFolder(path=tmp, final=final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    tmp.rename(final)
+
+
+def write_provenance(folder: Path, config_yaml: str, overrides: list[str], meta: dict) -> None:
+    """Write ``config.yaml``, ``overrides.yaml`` and ``meta.json``."""
+    write_text_atomic(folder / "config.yaml", config_yaml)
+    write_text_atomic(folder / "overrides.yaml", yaml.safe_dump(list(overrides)))
+    write_text_atomic(folder / "meta.json", json.dumps(meta, indent=2))

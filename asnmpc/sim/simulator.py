@@ -1,0 +1,139 @@
+"""The closed loop: plant (RK4 at Ts_sim), state-estimation noise, planner, controller, and the log."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from asnmpc.control.base import Controller
+from asnmpc.fastcall import FastCall
+from asnmpc.sim.disturbance import NoiseProcess
+from asnmpc.sim.metrics import summarize
+from asnmpc.track.projection import Projector
+from asnmpc.track.reference import Planner
+from asnmpc.track.track import Track, interp_periodic
+from asnmpc.vehicle.ggv import Ggv
+from asnmpc.vehicle.model import INPUT_NAMES, NX, STATE_NAMES, step_function
+from asnmpc.vehicle.params import VehicleParams
+
+
+@dataclass
+class SimSettings:
+    """Loop settings: step ``dt`` (s), RK4 ``substeps``, ``duration_s``, how far past a border counts as off
+    track (m), the tolerance on h > 1 for a violation, the start arc length (m), and whether to stop at
+    the end of the first lap."""
+
+    dt: float = 0.02
+    substeps: int = 2
+    duration_s: float = 110.0
+    off_track_margin_m: float = 1.0
+    h_tolerance: float = 0.02
+    start_s: float = 0.0
+    stop_at_lap: bool = False
+
+
+@dataclass
+class SimResult:
+    log: pd.DataFrame
+    summary: dict
+    sigma_schedule: list[dict[str, float]]
+
+
+def initial_state(track: Track, s0: float, vehicle: VehicleParams) -> np.ndarray:
+    """On the race line at arc length ``s0``, aligned, at the reference speed, steering at the kinematic angle."""
+    yaw = float(interp_periodic(track, track.yaw, s0, track.yaw_per_lap))
+    kappa = float(interp_periodic(track, track.kappa, s0))
+    v = float(interp_periodic(track, track.v_ref, s0))
+    return np.array([
+        float(interp_periodic(track, track.x, s0)),
+        float(interp_periodic(track, track.y, s0)),
+        yaw, v, 0.0, v * kappa, np.arctan(vehicle.wheelbase * kappa), 0.0,
+    ])
+
+
+class ClosedLoop:
+    """Runs a controller on a track against a plant with its own parameters (model mismatch allowed)."""
+
+    def __init__(self, track: Track, plant: VehicleParams, controller: Controller, settings: SimSettings, noise: NoiseProcess | None = None) -> None:
+        self.track = track
+        self.plant = plant
+        self.controller = controller
+        self.cfg = settings
+        self.noise = noise
+        self.ggv = Ggv(plant.ggv)
+        self._step = FastCall(step_function(plant, settings.dt, settings.substeps, "plant"))
+        n_ref, dt_ref = controller.horizon
+        self.planner = Planner(track, n_ref, dt_ref)
+        self.truth_projector = Projector(track)
+
+    def run(self, on_step: Callable[[int, int], None] | None = None) -> SimResult:
+        """Simulate until the duration, a NaN, leaving the track or (if set) the end of the lap."""
+        cfg, track = self.cfg, self.track
+        n_steps = int(round(cfg.duration_s / cfg.dt))
+        x = initial_state(track, cfg.start_s, self.plant)
+        self.controller.reset(x.copy())
+        self.planner.reset()
+        self.truth_projector.reset()
+        cols: dict[str, np.ndarray] = {}
+        arr = lambda name: cols.setdefault(name, np.full(n_steps, np.nan))  # noqa: E731
+        status = np.empty(n_steps, dtype=object)
+        extra: dict[str, np.ndarray] = {}
+        s_prev = self.truth_projector.project(x[0], x[1]).s
+        progress, lap_time, stop_reason, k = 0.0, None, "duration", 0
+        for k in range(n_steps):
+            t = k * cfg.dt
+            x_meas = x + (self.noise.noise(k) if self.noise is not None else 0.0)
+            ref = self.planner.window(x_meas[0], x_meas[1], x_meas[2])
+            u, info = self.controller.step(x_meas, ref)
+            # Log the state at t with the input applied from t.
+            proj = self.truth_projector.project(x[0], x[1])
+            v_ref_true = float(interp_periodic(track, track.v_ref, proj.s))
+            arr("t")[k] = t
+            for i, name in enumerate(STATE_NAMES):
+                arr(name)[k] = x[i]
+                arr(f"meas_{name}")[k] = x_meas[i]
+            for i, name in enumerate(INPUT_NAMES):
+                arr(name)[k] = u[i]
+            arr("ref_x")[k], arr("ref_y")[k], arr("ref_yaw")[k], arr("ref_v")[k] = ref.x[0], ref.y[0], ref.yaw[0], ref.v[0]
+            arr("s")[k] = proj.s
+            arr("e_lat")[k] = proj.e_lat
+            arr("e_v")[k] = np.hypot(x[3], x[4]) - v_ref_true
+            arr("h")[k] = float(self.ggv.h(x[7], x[3] * x[5], x[3]))
+            arr("solve_ms")[k] = info.solve_ms
+            status[k] = info.status
+            for key, val in info.values.items():
+                extra.setdefault(key, np.full(n_steps, np.nan))[k] = val
+            if on_step is not None:
+                on_step(k, n_steps)
+
+            d = proj.s - s_prev
+            progress += (d + 0.5 * track.length) % track.length - 0.5 * track.length
+            s_prev = proj.s
+            if lap_time is None and progress >= track.length:
+                lap_time = t
+                if cfg.stop_at_lap:
+                    stop_reason = "lap"
+                    break
+            w_l = float(interp_periodic(track, track.w_left, proj.s))
+            w_r = float(interp_periodic(track, track.w_right, proj.s))
+            if proj.e_lat > w_l + cfg.off_track_margin_m or proj.e_lat < -(w_r + cfg.off_track_margin_m):
+                stop_reason = "off_track"
+                break
+            self._step.args[0][:] = x
+            self._step.args[1][:] = u
+            self._step()
+            x = self._step.res[0].copy()
+            if not np.all(np.isfinite(x)):
+                stop_reason = "nan"
+                break
+        n = k + 1
+        data = {name: a[:n] for name, a in cols.items()}
+        data.update({name: a[:n] for name, a in extra.items()})
+        data["status"] = status[:n]
+        log = pd.DataFrame(data)
+        summary = summarize(log, stop_reason, lap_time, cfg.h_tolerance)
+        schedule = self.noise.schedule_table() if self.noise is not None else []
+        return SimResult(log=log, summary=summary, sigma_schedule=schedule)

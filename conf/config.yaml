@@ -1,0 +1,16 @@
+# Top-level config: each group has a folder beside this file. Override on the command line:
+#   asnmpc simulate --track modena disturbance=paper sim.duration_s=30
+defaults:
+  - track: monteblanco
+  - vehicle: edgar
+  - disturbance: none
+  - sim: default
+  - controller: baseline
+  - _self_
+
+seed: 0
+tag: ""
+paths:
+  runs_dir: ""     # default: runs/ in the repository
+  tracks_dir: ""   # default: $ASNMPC_HOME/tracks or ~/.local/share/asnmpc/tracks
+  cache_dir: ""    # default: $ASNMPC_CACHE or ~/.cache/asnmpc

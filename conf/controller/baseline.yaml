@@ -1,0 +1,2 @@
+# Pure pursuit on steering + PI on speed, within the input limits.
+name: baseline

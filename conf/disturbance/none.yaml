@@ -1,0 +1,3 @@
+name: none
+period_s: 30.0
+sigma: {}

@@ -1,0 +1,3 @@
+# Built-in track tracks/lvms.yaml
+name: lvms
+v_top_mps: null

@@ -1,0 +1,3 @@
+# Built-in track tracks/modena.yaml
+name: modena
+v_top_mps: null

@@ -1,0 +1,3 @@
+# Built-in track tracks/monteblanco.yaml
+name: monteblanco
+v_top_mps: null

@@ -1,0 +1,3 @@
+# Built-in track tracks/oval.yaml
+name: oval
+v_top_mps: null
