@@ -22,7 +22,8 @@ OverridesArg = typer.Argument(None, help="Hydra overrides, key=value (e.g. sim.d
 
 
 def _compose(options: dict[str, Optional[str]], overrides: Optional[list[str]]):
-    """Map Typer options to Hydra overrides (a group option if one exists, else the group's name key)."""
+    """Map Typer options to Hydra overrides: ``--track X`` is ``track=X`` for a built-in track and
+    ``track.name=X`` for an imported one or a file; other options always select a group option."""
     from asnmpc.experiments.config import compose_config
     from asnmpc.paths import CONF_DIR
 
@@ -30,7 +31,7 @@ def _compose(options: dict[str, Optional[str]], overrides: Optional[list[str]]):
     for group, value in options.items():
         if value is None:
             continue
-        if (CONF_DIR / group / f"{value}.yaml").is_file():
+        if group != "track" or (CONF_DIR / group / f"{value}.yaml").is_file():
             ov.append(f"{group}={value}")
         else:
             ov.append(f"{group}.name={value}")

@@ -45,7 +45,14 @@ def build_plant(cfg: AppConfig) -> VehicleParams:
 
 
 def sigma_ranges(d: DisturbanceConfig) -> SigmaRanges:
-    return SigmaRanges({k: (float(v[0]), float(v[1])) if len(v) == 2 else tuple(v) for k, v in d.sigma.items()})
+    """The config's sigma ranges, each checked to be a pair of numbers."""
+    out = {}
+    for k, v in d.sigma.items():
+        try:
+            out[k] = tuple(float(x) for x in v)
+        except (TypeError, ValueError):
+            raise UserError(f"disturbance.sigma.{k}: expected a range [lo, hi] of numbers, got {v}") from None
+    return SigmaRanges(out)
 
 
 def build_noise(cfg: AppConfig, seed: int) -> NoiseProcess | None:

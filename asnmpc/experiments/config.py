@@ -35,7 +35,7 @@ class DisturbanceConfig:
 
     name: str = "none"
     period_s: float = 30.0
-    sigma: dict[str, list[float]] = field(default_factory=dict)
+    sigma: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass

@@ -31,12 +31,12 @@ def speed_profile(ds: np.ndarray, kappa: np.ndarray, ggv: Ggv, v_top: float, lap
             v[j] = min(v[j], np.sqrt(v[i] ** 2 + 2.0 * ax * ds[i]))
         for i in range(n - 1, -1, -1):  # backward: brake
             j = (i + 1) % n
-            # a = v dv/ds belongs to point i, whose speed is the unknown: two fixed-point sweeps.
-            v_i = v[i]
-            for _ in range(2):
-                ax = _ax_available(v_i, kappa[i], float(-ggv.ax_min(v_i)), ggv.ay_max)
-                v_i = min(v[i], np.sqrt(v[j] ** 2 + 2.0 * ax * ds[i]))
-            v[i] = v_i
+            # a = v dv/ds belongs to point i, whose speed is the unknown: take the smaller deceleration
+            # available at its upper bound v[i] and at the speed that bound allows.
+            ax = _ax_available(v[i], kappa[i], float(-ggv.ax_min(v[i])), ggv.ay_max)
+            v_cand = np.sqrt(v[j] ** 2 + 2.0 * ax * ds[i])
+            ax = min(ax, _ax_available(v_cand, kappa[i], float(-ggv.ax_min(v_cand)), ggv.ay_max))
+            v[i] = min(v[i], np.sqrt(v[j] ** 2 + 2.0 * ax * ds[i]))
     return v
 
 

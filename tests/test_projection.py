@@ -1,0 +1,59 @@
+"""Projection onto the race line and the reference window, on analytic geometry."""
+
+import numpy as np
+import pytest
+
+from asnmpc.track.library import TrackLibrary
+from asnmpc.track.projection import Projector
+from asnmpc.track.reference import Planner
+
+
+@pytest.fixture
+def circle(ggv, tmp_path):
+    return TrackLibrary(tmp_path).load("circle", ggv)
+
+
+@pytest.fixture
+def oval(ggv, tmp_path):
+    return TrackLibrary(tmp_path).load("oval", ggv)
+
+
+def test_e_lat_on_circle_is_radial_distance(circle):
+    """Counter-clockwise circle of R = 100 about (0, 100): left (inside) is positive, to the chord
+    polyline (not the vertices), so the error is below the sagitta of a 1 m chord."""
+    proj = Projector(circle)
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        phi = rng.uniform(0, 2 * np.pi)
+        r = rng.uniform(95, 105)
+        p = proj.project(r * np.sin(phi), 100 - r * np.cos(phi))
+        proj.reset()
+        assert p.e_lat == pytest.approx(100 - r, abs=2e-3)
+
+
+def test_e_lat_on_oval_straight_and_between_vertices(oval):
+    proj = Projector(oval)
+    p = proj.project(150.37, -2.5)  # bottom straight runs along +x at y=0: right of it is negative
+    assert p.e_lat == pytest.approx(-2.5, abs=1e-9)
+    assert p.s == pytest.approx(150.37, abs=1e-6)
+
+
+def test_local_search_follows_across_the_lap_wrap(circle):
+    proj = Projector(circle)
+    L = circle.length
+    s_seen = []
+    for s in np.linspace(L - 30, L + 30, 61):
+        phi = s / 100.0
+        s_seen.append(proj.project(100 * np.sin(phi), 100 - 100 * np.cos(phi)).s)
+    unwrapped = np.unwrap(np.array(s_seen) * 2 * np.pi / L) * L / (2 * np.pi)
+    assert np.all(np.diff(unwrapped) > 0.9)
+
+
+def test_window_is_spaced_in_time_and_yaw_continuous(circle):
+    planner = Planner(circle, n_points=39, dt=0.08)
+    w = planner.window(0.0, 0.0, 4 * np.pi + 0.01)  # the vehicle's yaw after two laps
+    v = circle.v_ref[0]
+    assert np.allclose(np.diff(w.s), v * 0.08, rtol=1e-6)
+    assert w.yaw[0] == pytest.approx(4 * np.pi, abs=0.02)
+    assert np.all(np.abs(np.diff(w.yaw)) < 0.1)
+    assert np.allclose(np.hypot(w.x, w.y - 100.0), 100.0, atol=1e-2)
