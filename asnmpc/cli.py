@@ -53,14 +53,13 @@ def _table(title: str, rows: list[dict]) -> Table:
 @tracks_app.command("list")
 def tracks_list(overrides: Optional[list[str]] = OverridesArg) -> None:
     """Built-in and imported tracks with length, top speed and lap time."""
-    from asnmpc.experiments.build import track_library
-    from asnmpc.vehicle.ggv import Ggv
+    from asnmpc.experiments.build import planning_ggv, track_library
 
     cfg, _, _ = _compose({}, overrides)
     lib = track_library(cfg)
     rows = []
     for name, path in lib.names().items():
-        f = lib.load(name, Ggv(cfg.vehicle.ggv)).figures()
+        f = lib.load(name, planning_ggv(cfg)).figures()
         kind = "built-in" if path.parent == lib.builtin_dir else "imported"
         rows.append({"name": name, "kind": kind, "length_m": f["length_m"], "v_max_mps": f["v_max_mps"], "lap_time_s": f["lap_time_s"]})
     console.print(_table("tracks", rows))
@@ -69,11 +68,10 @@ def tracks_list(overrides: Optional[list[str]] = OverridesArg) -> None:
 @tracks_app.command("show")
 def tracks_show(name: str, overrides: Optional[list[str]] = OverridesArg) -> None:
     """Figures of one track."""
-    from asnmpc.experiments.build import track_library
-    from asnmpc.vehicle.ggv import Ggv
+    from asnmpc.experiments.build import planning_ggv, track_library
 
     cfg, _, _ = _compose({}, overrides)
-    track = track_library(cfg).load(name, Ggv(cfg.vehicle.ggv), cfg.track.v_top_mps)
+    track = track_library(cfg).load(name, planning_ggv(cfg), cfg.track.v_top_mps)
     console.print(_table(name, [{"figure": k, "value": v} for k, v in track.figures().items()]))
     if track.description:
         console.print(track.description)
@@ -82,12 +80,11 @@ def tracks_show(name: str, overrides: Optional[list[str]] = OverridesArg) -> Non
 @tracks_app.command("plot")
 def tracks_plot(name: str, out: Optional[Path] = typer.Option(None, help="PNG file (default: NAME.png here)."), overrides: Optional[list[str]] = OverridesArg) -> None:
     """Write a PNG of the borders with the race line coloured by speed."""
-    from asnmpc.experiments.build import track_library
+    from asnmpc.experiments.build import planning_ggv, track_library
     from asnmpc.experiments.track_plot import plot_track
-    from asnmpc.vehicle.ggv import Ggv
 
     cfg, _, _ = _compose({}, overrides)
-    track = track_library(cfg).load(name, Ggv(cfg.vehicle.ggv), cfg.track.v_top_mps)
+    track = track_library(cfg).load(name, planning_ggv(cfg), cfg.track.v_top_mps)
     path = out or Path(f"{track.name}.png")
     plot_track(track, path)
     console.print(f"wrote {path}")
@@ -102,13 +99,12 @@ def tracks_import(
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """Convert external track data into the project format in the user track folder."""
-    from asnmpc.experiments.build import track_library
-    from asnmpc.vehicle.ggv import Ggv
+    from asnmpc.experiments.build import planning_ggv, track_library
 
     cfg, _, _ = _compose({}, overrides)
     lib = track_library(cfg)
-    dest = lib.import_file(file, name, Ggv(cfg.vehicle.ggv), raceline, overwrite)
-    f = lib.load(name, Ggv(cfg.vehicle.ggv)).figures()
+    dest = lib.import_file(file, name, planning_ggv(cfg), raceline, overwrite)
+    f = lib.load(name, planning_ggv(cfg)).figures()
     console.print(f"imported '{name}' to {dest}: {f['length_m']} m, v_max {f['v_max_mps']} m/s, lap {f['lap_time_s']} s")
 
 

@@ -1,6 +1,7 @@
 # Top-level config: each group has a folder beside this file. Override on the command line:
 #   asnmpc simulate --track modena disturbance=paper sim.duration_s=30
 defaults:
+  - asnmpc_schema   # the structured schema (asnmpc/experiments/config.py): types and known keys
   - track: monteblanco
   - vehicle: edgar
   - disturbance: none

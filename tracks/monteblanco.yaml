@@ -8,19 +8,19 @@ layout:
   ds_m: 1.0
   smoothing_m: 20.0
   segments:
-    - {straight: 845.108, width: [6.0, 6.0]}
-    - {arc: 17, angle: 180, width: [7.5, 7.5]}
-    - {straight: 124.17, width: [5.0, 5.0]}
-    - {arc: 30, angle: -90, width: [6.5, 6.5]}
-    - {straight: 190.129, width: [4.5, 4.5]}
-    - {arc: 25, angle: 90, width: [6.0, 6.0]}
-    - {straight: 137.919, width: [6.0, 6.0]}
-    - {arc: 80, angle: 30, width: [7.5, 7.5]}
-    - {arc: 80, angle: -30, width: [5.0, 5.0]}
-    - {straight: 182.787, width: [6.5, 6.5]}
-    - {arc: 40, angle: 45, width: [4.5, 4.5]}
-    - {arc: 40, angle: -45, width: [6.0, 6.0]}
-    - {straight: 206.665, width: [6.0, 6.0]}
-    - {arc: 20, angle: 90, width: [7.5, 7.5]}
-    - {straight: 196.262, width: [5.0, 5.0]}
-    - {arc: 18, angle: 90, width: [6.5, 6.5]}
+    - {straight: 823.98, width: [6.0, 6.0]}
+    - {arc: 16.575, angle: 180, width: [7.5, 7.5]}
+    - {straight: 121.066, width: [5.0, 5.0]}
+    - {arc: 29.25, angle: -90, width: [6.5, 6.5]}
+    - {straight: 185.376, width: [4.5, 4.5]}
+    - {arc: 24.375, angle: 90, width: [6.0, 6.0]}
+    - {straight: 134.471, width: [6.0, 6.0]}
+    - {arc: 78.0, angle: 30, width: [7.5, 7.5]}
+    - {arc: 78.0, angle: -30, width: [5.0, 5.0]}
+    - {straight: 178.217, width: [6.5, 6.5]}
+    - {arc: 39.0, angle: 45, width: [4.5, 4.5]}
+    - {arc: 39.0, angle: -45, width: [6.0, 6.0]}
+    - {straight: 201.498, width: [6.0, 6.0]}
+    - {arc: 19.5, angle: 90, width: [7.5, 7.5]}
+    - {straight: 191.355, width: [5.0, 5.0]}
+    - {arc: 17.55, angle: 90, width: [6.5, 6.5]}

@@ -8,6 +8,7 @@ from pathlib import Path
 from asnmpc.experiments.config import AppConfig, DisturbanceConfig
 from asnmpc.control.baseline import PurePursuitPI
 from asnmpc.control.base import Controller
+from asnmpc.control.mpc import Mpc
 from asnmpc.errors import UserError
 from asnmpc.paths import REPO_ROOT, cache_home, data_home
 from asnmpc.sim.disturbance import NoiseProcess, SigmaRanges
@@ -16,7 +17,8 @@ from asnmpc.track.track import Track
 from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.params import VehicleParams
 
-CONTROLLERS = ("baseline",)
+CONTROLLERS = ("baseline", "nmpc", "snmpc")
+ASSUMPTIONS = ("accurate", "fixed")
 
 
 def runs_root(cfg: AppConfig) -> Path:
@@ -31,8 +33,23 @@ def track_library(cfg: AppConfig) -> TrackLibrary:
     return TrackLibrary(Path(cfg.paths.tracks_dir) if cfg.paths.tracks_dir else data_home() / "tracks")
 
 
+def planning_ggv(cfg: AppConfig) -> Ggv:
+    """The ggv that computed speed profiles plan with: the vehicle's, scaled per ``track`` config."""
+    t, g = cfg.track, cfg.vehicle.ggv
+    for key in ("accel_scale", "brake_scale", "lateral_scale"):
+        val = getattr(t, key)
+        if not 0 < val <= 1:
+            raise UserError(f"track.{key}: expected a value in (0, 1], got {val}")
+    return Ggv(dataclasses.replace(
+        g,
+        ax_max_low_mps2=g.ax_max_low_mps2 * t.accel_scale, ax_max_high_mps2=g.ax_max_high_mps2 * t.accel_scale,
+        ax_min_low_mps2=g.ax_min_low_mps2 * t.brake_scale, ax_min_high_mps2=g.ax_min_high_mps2 * t.brake_scale,
+        ay_max_mps2=g.ay_max_mps2 * t.lateral_scale,
+    ))
+
+
 def build_track(cfg: AppConfig) -> Track:
-    return track_library(cfg).load(cfg.track.name, Ggv(cfg.vehicle.ggv), cfg.track.v_top_mps)
+    return track_library(cfg).load(cfg.track.name, planning_ggv(cfg), cfg.track.v_top_mps)
 
 
 def build_plant(cfg: AppConfig) -> VehicleParams:
@@ -67,7 +84,20 @@ def build_noise(cfg: AppConfig, seed: int) -> NoiseProcess | None:
 
 
 def build_controller(cfg: AppConfig) -> Controller:
+    """The configured controller; the MPCs predict with ``cfg.vehicle`` (the plant may differ)."""
     name = cfg.controller.name
     if name == "baseline":
         return PurePursuitPI(cfg.vehicle, dt=cfg.sim.dt)
+    if name in ("nmpc", "snmpc"):
+        if cfg.controller.sigma_assumption not in ASSUMPTIONS:
+            raise UserError(f"controller.sigma_assumption: expected one of {', '.join(ASSUMPTIONS)}, got '{cfg.controller.sigma_assumption}'")
+        settings = dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt)
+        return Mpc(cfg.vehicle, settings, cache_dir(cfg) / "solvers", stochastic=(name == "snmpc"))
     raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)})")
+
+
+def sigma_listener(cfg: AppConfig, controller: Controller):
+    """For an SNMPC with the accurate assumption: a callback that sets its sigma_w from the noise's sigmas."""
+    if not isinstance(controller, Mpc) or not controller.stochastic or cfg.controller.sigma_assumption != "accurate":
+        return None
+    return lambda sig: controller.set_params(sigma=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])

@@ -5,15 +5,18 @@ An unknown key or a value of the wrong type is one ``UserError``, never a traceb
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from hydra import compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from asnmpc.control.settings import MpcSettings
 from asnmpc.errors import UserError
 from asnmpc.paths import CONF_DIR
 from asnmpc.sim.simulator import SimSettings
@@ -22,10 +25,18 @@ from asnmpc.vehicle.params import VehicleParams
 
 @dataclass
 class TrackConfig:
-    """``name``: a built-in or imported track, or a file path; ``v_top_mps`` caps the reference speed."""
+    """``name``: a built-in or imported track, or a file path; ``v_top_mps`` caps the reference speed.
+
+    A computed speed profile plans with the vehicle's ggv scaled by ``accel_scale``, ``brake_scale``
+    and ``lateral_scale``. The default braking scale 0.77 is what the real TUM Monteblanco race line
+    uses (-2.69 of -3.5 m/s^2); it leaves the MPC room to catch up after a lag.
+    """
 
     name: str = "monteblanco"
     v_top_mps: Optional[float] = None
+    accel_scale: float = 1.0
+    brake_scale: float = 0.77
+    lateral_scale: float = 1.0
 
 
 @dataclass
@@ -47,9 +58,15 @@ class SimConfig(SimSettings):
 
 @dataclass
 class ControllerConfig:
-    """Which controller runs, and its settings (baseline: pure pursuit + PI)."""
+    """Which controller runs (``baseline``, ``nmpc``, ``snmpc``) and the MPC's settings.
+
+    ``sigma_assumption``: ``accurate`` makes the SNMPC assume the simulated sigmas of v_lon, v_lat and
+    psi_dot (updated whenever the noise re-draws them), ``fixed`` keeps ``mpc.sigma_w``.
+    """
 
     name: str = "baseline"
+    sigma_assumption: str = "accurate"
+    mpc: MpcSettings = field(default_factory=MpcSettings)
 
 
 @dataclass
@@ -73,11 +90,32 @@ class AppConfig:
     tag: str = ""
 
 
-def _one_line(e: Exception) -> str:
-    """The exception's message folded onto one line, without Hydra's pointer to HYDRA_FULL_ERROR."""
-    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip() and "HYDRA_FULL_ERROR" not in ln]
-    lines = [ln for ln in lines if not ln.startswith(("full_key:", "object_type=", "reference_type="))]
-    return " ".join(lines).split(" Config search path")[0] or type(e).__name__
+def _one_line(e: BaseException) -> str:
+    """The exception's message and its causes folded onto one line, without Hydra's debugging hints."""
+    parts = []
+    while e is not None:
+        lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip() and "HYDRA_FULL_ERROR" not in ln]
+        lines = [ln for ln in lines if not ln.startswith(("full_key:", "object_type=", "reference_type="))]
+        text = " ".join(lines).split(" Config search path")[0]
+        if text and text not in parts and "$VALUE" not in text:
+            parts.append(text)
+        e = e.__cause__ or e.__context__
+    return ": ".join(parts) or "invalid config"
+
+
+def _unknown_keys(node: Any, schema: type, prefix: str = "") -> list[str]:
+    """Keys of ``node`` (a plain container) that the dataclass ``schema`` does not declare."""
+    fields = {f.name: f for f in dataclasses.fields(schema)}
+    out = []
+    for key, value in node.items():
+        if key not in fields:
+            out.append(f"{prefix}{key}")
+            continue
+        sub = fields[key].default_factory if fields[key].default_factory is not dataclasses.MISSING else None
+        sub_type = type(sub()) if sub is not None else None
+        if isinstance(value, dict) and sub_type is not None and dataclasses.is_dataclass(sub_type):
+            out += _unknown_keys(value, sub_type, f"{prefix}{key}.")
+    return out
 
 
 def compose_config(overrides: list[str]) -> tuple[AppConfig, Any]:
@@ -86,9 +124,14 @@ def compose_config(overrides: list[str]) -> tuple[AppConfig, Any]:
     Returns the typed config and the resolved OmegaConf node (for writing ``config.yaml``).
     """
     GlobalHydra.instance().clear()
+    # The schema is the base of conf/config.yaml, so every typed key can be overridden without '+'.
+    ConfigStore.instance().store(name="asnmpc_schema", node=AppConfig)
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
             raw = compose("config", overrides=list(overrides))
+        unknown = _unknown_keys(OmegaConf.to_container(raw), AppConfig)
+        if unknown:
+            raise UserError(f"config: unknown key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}")
         node = OmegaConf.merge(OmegaConf.structured(AppConfig), raw)
         OmegaConf.resolve(node)
         typed = OmegaConf.to_object(node)

@@ -10,7 +10,7 @@ import pandas as pd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from asnmpc.atomic import write_atomic, write_text_atomic
-from asnmpc.experiments.build import build_controller, build_noise, build_plant, build_track, runs_root
+from asnmpc.experiments.build import build_controller, build_noise, build_plant, build_track, runs_root, sigma_listener
 from asnmpc.experiments.config import AppConfig, to_yaml
 from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
 from asnmpc.sim.simulator import ClosedLoop, SimResult
@@ -30,7 +30,7 @@ def simulate(cfg: AppConfig, node, overrides: list[str], progress: bool = True) 
     plant = build_plant(cfg)
     noise = build_noise(cfg, cfg.seed)
     controller = build_controller(cfg)
-    loop = ClosedLoop(track, plant, controller, cfg.sim, noise)
+    loop = ClosedLoop(track, plant, controller, cfg.sim, noise, sigma_listener(cfg, controller))
     with run_folder(runs_root(cfg), "simulate", track.name, cfg.tag or controller.name) as rf:
         write_provenance(rf.path, to_yaml(node), overrides, collect_meta({"seed": cfg.seed}, sys.argv))
         if progress:

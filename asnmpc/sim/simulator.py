@@ -10,7 +10,7 @@ import pandas as pd
 
 from asnmpc.control.base import Controller
 from asnmpc.fastcall import FastCall
-from asnmpc.sim.disturbance import NoiseProcess
+from asnmpc.sim.disturbance import SIGMA_KEYS, NoiseProcess
 from asnmpc.sim.metrics import summarize
 from asnmpc.track.projection import Projector
 from asnmpc.track.reference import Planner
@@ -43,26 +43,32 @@ class SimResult:
 
 
 def initial_state(track: Track, s0: float, vehicle: VehicleParams) -> np.ndarray:
-    """On the race line at arc length ``s0``, aligned, at the reference speed, steering at the kinematic angle."""
+    """On the race line at arc length ``s0``, aligned, at the reference speed and acceleration, steering
+    at the kinematic angle."""
     yaw = float(interp_periodic(track, track.yaw, s0, track.yaw_per_lap))
     kappa = float(interp_periodic(track, track.kappa, s0))
     v = float(interp_periodic(track, track.v_ref, s0))
     return np.array([
         float(interp_periodic(track, track.x, s0)),
         float(interp_periodic(track, track.y, s0)),
-        yaw, v, 0.0, v * kappa, np.arctan(vehicle.wheelbase * kappa), 0.0,
+        yaw, v, 0.0, v * kappa, np.arctan(vehicle.wheelbase * kappa),
+        float(interp_periodic(track, track.a_ref, s0)),
     ])
 
 
 class ClosedLoop:
     """Runs a controller on a track against a plant with its own parameters (model mismatch allowed)."""
 
-    def __init__(self, track: Track, plant: VehicleParams, controller: Controller, settings: SimSettings, noise: NoiseProcess | None = None) -> None:
+    def __init__(self, track: Track, plant: VehicleParams, controller: Controller, settings: SimSettings, noise: NoiseProcess | None = None,
+                 sigma_listener: Callable[[dict[str, float]], None] | None = None) -> None:
+        """``sigma_listener`` is told the noise's sigmas at the start and whenever they are re-drawn
+        (all zero without noise): the hook for a controller that assumes the simulated sigmas."""
         self.track = track
         self.plant = plant
         self.controller = controller
         self.cfg = settings
         self.noise = noise
+        self.sigma_listener = sigma_listener
         self.ggv = Ggv(plant.ggv)
         self._step = FastCall(step_function(plant, settings.dt, settings.substeps, "plant"))
         n_ref, dt_ref = controller.horizon
@@ -85,6 +91,8 @@ class ClosedLoop:
         progress, lap_time, stop_reason, k = 0.0, None, "duration", 0
         for k in range(n_steps):
             t = k * cfg.dt
+            if self.sigma_listener is not None and (k == 0 or (self.noise is not None and k % self.noise.period_steps == 0)):
+                self.sigma_listener(self.noise.sigma_at(k) if self.noise is not None else dict.fromkeys(SIGMA_KEYS, 0.0))
             x_meas = x + (self.noise.noise(k) if self.noise is not None else 0.0)
             ref = self.planner.window(x_meas[0], x_meas[1], x_meas[2])
             u, info = self.controller.step(x_meas, ref)

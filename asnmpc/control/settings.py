@@ -1,0 +1,43 @@
+"""Settings of the NMPC / SNMPC problem (paper Problem 1; predecessor arXiv 2310.18753), SI units."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class MpcSettings:
+    """Horizon, weights, soft-constraint penalties, PCE, run-time defaults and solver safeguards.
+
+    Cost 0.5 ||y - y_ref||^2_W with y = [x_pos, y_pos, psi, v, jerk, omega_f] and
+    W = weight_scale * diag(w_y + w_u); the terminal cost uses the first four weights.
+    """
+
+    Ts: float = 0.08  # s, shooting interval
+    N: int = 38  # nodes: T_p = N Ts = 3.04 s
+    w_y: list[float] = field(default_factory=lambda: [2.8, 2.8, 0.4, 0.2])
+    w_u: list[float] = field(default_factory=lambda: [38.1, 101.4])
+    weight_scale: float = 0.01
+    # acados scales stage costs by T_s and leaves the terminal cost unscaled, so "the same W" at the
+    # terminal node weighs 1/T_s = 12.5 times a stage in this unscaled sum.
+    terminal_factor: float = 12.5
+    slack_l1: float = 106.7
+    slack_l2: float = 9.9
+    h_first_node: int = 1  # first node that carries the (robustified) acceleration constraint
+    n_samples: int = 10
+    pce_degree: int = 2
+    var_eps: float = 1e-6  # under the square root of Var[h]
+    kappa: float = 0.42  # run-time default
+    n_u: int = 25  # run-time default: T_u = 2 s
+    sigma_w: list[float] = field(default_factory=lambda: [0.75, 0.75, 0.06])  # assumed std of v_lon, v_lat, psi_dot
+    infeasible_slack_tol: float = 0.5  # slack on the robustified constraint that counts as infeasible
+    infeasible_from_node: int = 3
+    sideslip_max_rad: float = 0.6  # a sample beyond this sideslip inside the UPH has diverged
+    v_lon_min_mps: float = 1.0
+    heading_curvature: bool = True  # add the convex second-order heading term to the GN Hessian
+    line_search_steps: int = 3  # at most this many halvings of the step (alpha >= 1/8)
+    qp_iter_limit: int = 500
+    qp_time_limit_s: float = 0.02
+    dt_call: float = 0.02  # s between calls: the warm start shifts the plan by this much
+    compile: bool = True
+    cflags: list[str] = field(default_factory=lambda: ["-O3"])

@@ -1,0 +1,335 @@
+"""The structured real-time iteration: one Gauss-Newton SQP step of the (S)NMPC per call.
+
+The QP is condensed in the 2N controls plus N slacks on the robustified acceleration constraint.
+Sensitivities of the n_s independent sample trajectories (and of the nominal continuation past the
+UPH) come from per-step Jacobians (generated C, see ``trajectory``) chained with a block recursion; the
+whole condensed map is never differentiated symbolically.
+
+On this tracking problem the full Gauss-Newton step is not always a contraction: where the plan lags
+far behind an accelerating reference, the neglected second-order term makes the GN iteration diverge
+locally (spectral radius about 1.45 measured at the start of ``monteblanco``). Each step therefore
+backtracks on an exact-penalty merit function, evaluated with a value-only rollout (no Jacobians).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import daqp
+import numpy as np
+
+from asnmpc.control.pce import Pce
+from asnmpc.control.settings import MpcSettings
+from asnmpc.control.solver.codegen import compiled
+from asnmpc.control.solver.trajectory import trajectory_function
+from asnmpc.fastcall import FastCall
+from asnmpc.vehicle.ggv import Ggv
+from asnmpc.vehicle.model import NU, NX
+from asnmpc.vehicle.params import VehicleParams
+
+INF = 1e30
+
+
+@dataclass
+class RtiResult:
+    """One RTI step: the new plan ``U`` (2, N) and what the call reports.
+
+    ``g`` (N,) is the robustified constraint E[h] + kappa sd[h] on nodes 1..N of the new plan,
+    ``slack`` (N,) its excess over 1, ``var_h`` (N,) the PCE variance of h; ``Z`` (8, N+1) the new
+    plan's expected states; ``diverged``: a sample left the physical range inside the UPH; ``alpha`` the
+    accepted step length; ``cost`` the merit of the new plan.
+    """
+
+    U: np.ndarray
+    status: str
+    slack: np.ndarray
+    g: np.ndarray
+    var_h: np.ndarray
+    Z: np.ndarray
+    cost: float
+    diverged: bool
+    alpha: float
+    qp_exitflag: int
+    qp_iterations: int
+    eval_ms: float
+    qp_ms: float
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def max_slack(self) -> float:
+        return float(np.max(self.slack)) if self.slack.size else 0.0
+
+
+class StructuredRti:
+    """(S)NMPC real-time iteration. ``stochastic=False`` gives the nominal NMPC (no samples at all).
+
+    ``kappa``, ``n_u`` and ``sigma`` are arguments of ``step``: changing them costs nothing.
+    """
+
+    def __init__(self, vehicle: VehicleParams, settings: MpcSettings, cache_dir: Path, stochastic: bool = True) -> None:
+        s = self.s = settings
+        self.vehicle = vehicle
+        self.ggv = Ggv(vehicle.ggv)
+        self.stochastic = stochastic
+        N = s.N
+        self.pce = Pce.build(s.n_samples, 3, s.pce_degree) if stochastic else None
+        n_s = s.n_samples if stochastic else 0
+        w, a0 = (self.pce.w, self.pce.A[0]) if self.pce else (None, None)
+        kind = "snmpc" if stochastic else "nmpc"
+        t0 = time.perf_counter()
+        F, self.build = compiled(trajectory_function(vehicle, s.Ts, N, w, a0, f"{kind}_jac_n{N}_s{n_s}"), cache_dir, s.cflags, s.compile)
+        Fv, _ = compiled(trajectory_function(vehicle, s.Ts, N, w, a0, f"{kind}_val_n{N}_s{n_s}", jacobians=False), cache_dir, s.cflags, s.compile)
+        self.build["load_s"] = time.perf_counter() - t0
+        self._fc, self._fv = FastCall(F), FastCall(Fv)
+        r = self._fc.res
+        if stochastic:
+            self._Xs = r[0].reshape(N + 1, n_s, NX)
+            self._As = r[1].reshape(N, n_s, NX, NX).transpose(0, 1, 3, 2)
+            self._Bs = r[2].reshape(N, n_s, NU, NX).transpose(0, 1, 3, 2)
+            r = r[3:]
+            self._Xs_val = self._fv.res[0].reshape(N + 1, n_s, NX)
+        self._Z = r[0].reshape(N + 1, NX)
+        self._Az = r[1].reshape(N, NX, NX).transpose(0, 2, 1)
+        self._Bz = r[2].reshape(N, NU, NX).transpose(0, 2, 1)
+        self._Z_val = self._fv.res[-1].reshape(N + 1, NX)
+
+        nv = NU * N
+        self._S = np.zeros((N + 1, n_s, NX, nv)) if stochastic else None
+        self._dZ = np.zeros((N + 1, NX, nv))
+        self.g = np.zeros(N)
+        self.var_h = np.zeros(N)
+        w_nodes = np.tile(s.weight_scale * np.asarray(s.w_y), (N, 1))
+        w_nodes[-1] *= s.terminal_factor
+        self._sqrt_wy = np.sqrt(w_nodes)  # (N, 4): nodes 1..N
+        self._wu = np.tile(s.weight_scale * np.asarray(s.w_u), N)  # U stacked node by node: [u_0; u_1; ...]
+        self._u_lb = np.tile([vehicle.jerk_min, -vehicle.omega_max], N)
+        self._u_ub = np.tile([vehicle.jerk_max, vehicle.omega_max], N)
+        self._diag = np.arange(nv)
+        self._H = np.zeros((nv + N, nv + N))
+        self._H[nv:, nv:] = s.slack_l2 * np.eye(N)
+        self._f = np.zeros(nv + N)
+        self._f[nv:] = s.slack_l1
+        self._A = np.zeros((2 * N, nv + N))
+        self._A[:N, nv:] = -np.eye(N)
+        self.dg = self._A[:N, :nv]  # the constraint rows of the QP matrix are filled in place
+        self._bu = np.zeros(nv + 3 * N)
+        self._bl = np.zeros(nv + 3 * N)
+        self._bu[nv : nv + N] = INF
+
+    # ----------------------------------------------------------------- model pieces
+    def _h(self, X: np.ndarray, dX: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """h (...) from states X (..., 8) and, given sensitivities dX (..., 8, 2N), dh/dU (..., 2N).
+
+        The ggv limit (by speed and the sign of a) is piecewise constant and treated as such.
+        """
+        v_lon, psi_dot, a = X[..., 3], X[..., 5], X[..., 7]
+        ax = self.ggv.ax_limit(a, v_lon)
+        ay = self.ggv.ay_max
+        h = (a / ax) ** 2 + (v_lon * psi_dot / ay) ** 2
+        if dX is None:
+            return h, None
+        dh = (
+            (2 * a / ax**2)[..., None] * dX[..., 7, :]
+            + (2 * v_lon * psi_dot**2 / ay**2)[..., None] * dX[..., 3, :]
+            + (2 * v_lon**2 * psi_dot / ay**2)[..., None] * dX[..., 5, :]
+        )
+        return h, dh
+
+    def _robust(self, Xs: np.ndarray | None, Z: np.ndarray, n_u: int, kappa: float, g: np.ndarray, var_h: np.ndarray,
+                S: np.ndarray | None = None, dZ: np.ndarray | None = None, dg: np.ndarray | None = None) -> None:
+        """Fill ``g`` (N,) = E[h] + kappa (sd[h] - sqrt(eps)) on nodes 1..N and, with sensitivities, ``dg``.
+
+        Nodes 1..n_u-1 use the PCE of the samples (E[h] = c_0, Var[h] = sum_{k>=1} c_k^2); from n_u on
+        the nominal h(E[x]) with Var = 0. The sqrt(eps) offset makes sigma = 0 give the NMPC exactly.
+        """
+        eps = self.s.var_eps
+        k_st = max(n_u - 1, 0)
+        var_h[:] = 0.0
+        if k_st > 0:
+            h_s, dh_s = self._h(Xs[1:n_u], None if S is None else S[1:n_u])
+            A = self.pce.A
+            c = A @ h_s.T  # (L, k_st)
+            var = np.sum(c[1:] ** 2, axis=0)
+            sd = np.sqrt(var + eps)
+            g[:k_st] = c[0] + kappa * (sd - np.sqrt(eps))
+            var_h[:k_st] = var
+            if dg is not None:
+                dc = np.matmul(A, dh_s)  # (k_st, L, 2N)
+                dvar = 2.0 * np.einsum("lk,klc->kc", c[1:], dc[:, 1:])
+                dg[:k_st] = dc[:, 0] + (kappa / (2.0 * sd))[:, None] * dvar
+        h_n, dh_n = self._h(Z[1 + k_st :], None if dZ is None else dZ[1 + k_st :])
+        g[k_st:] = h_n
+        if dg is not None:
+            dg[k_st:] = dh_n
+        skip = self.s.h_first_node - 1  # nodes before it carry no acceleration constraint
+        if skip > 0:
+            g[:skip] = 0.0
+            var_h[:skip] = 0.0
+            if dg is not None:
+                dg[:skip] = 0.0
+
+    def _residuals(self, Z: np.ndarray, ref: tuple[np.ndarray, ...]) -> np.ndarray:
+        """Weighted output residuals (N, 4) on nodes 1..N: x, y, psi, v = |(v_lon, v_lat)|."""
+        ref_x, ref_y, ref_yaw, ref_v = ref
+        res = np.empty((self.s.N, 4))
+        res[:, 0] = Z[1:, 0] - ref_x[1:]
+        res[:, 1] = Z[1:, 1] - ref_y[1:]
+        res[:, 2] = Z[1:, 2] - ref_yaw[1:]
+        res[:, 3] = np.hypot(Z[1:, 3], Z[1:, 4]) - ref_v[1:]
+        return res * self._sqrt_wy
+
+    def _merit(self, res: np.ndarray, U_flat: np.ndarray, g: np.ndarray) -> float:
+        """Cost plus the exact penalty of the soft constraint: 0.5|r|^2 + 0.5 w_u u^2 + l1 s + 0.5 l2 s^2."""
+        viol = np.maximum(g - 1.0, 0.0)
+        s = self.s
+        return 0.5 * float(np.sum(res**2) + np.sum(self._wu * U_flat**2)) + float(s.slack_l1 * viol.sum() + 0.5 * s.slack_l2 * np.sum(viol**2))
+
+    # ----------------------------------------------------------------- evaluation
+    def linearize(self, x0: np.ndarray, U_flat: np.ndarray, kappa: float, n_u: int, sigma: np.ndarray) -> None:
+        """Trajectories at ``U_flat`` (controls stacked node by node) and their sensitivities.
+
+        Fills ``Z`` (N+1, 8), ``dZ`` (N+1, 8, 2N) = dE[x_k]/dU, ``g`` (N,) the robustified constraint on
+        nodes 1..N, ``dg`` (N, 2N) and ``var_h``.
+        """
+        N = self.s.N
+        fc = self._fc
+        fc.args[0][:] = x0
+        fc.args[1][:] = sigma if self.stochastic else 0.0
+        fc.args[2][:] = U_flat
+        fc.args[3][0] = n_u
+        fc()
+        dZ, S = self._dZ, self._S
+        if n_u > 0:
+            As, Bs = self._As, self._Bs
+            for k in range(n_u):
+                c = NU * k
+                if k:
+                    np.matmul(As[k], S[k, :, :, :c], out=S[k + 1, :, :, :c])
+                S[k + 1, :, :, c : c + NU] = Bs[k]
+            dZ[: n_u + 1] = np.einsum("i,kirc->krc", self.pce.A[0], S[: n_u + 1])
+        for k in range(n_u, N):
+            c = NU * k
+            if k:
+                np.matmul(self._Az[k], dZ[k, :, :c], out=dZ[k + 1, :, :c])
+            dZ[k + 1, :, c : c + NU] = self._Bz[k]
+        self._robust(self._Xs if self.stochastic else None, self._Z, n_u, kappa, self.g, self.var_h, S, dZ, self.dg)
+
+    def evaluate(self, x0: np.ndarray, U_flat: np.ndarray, kappa: float, n_u: int, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+        """Value-only rollout: (Z, Xs, g, var_h) at ``U_flat``, without Jacobians."""
+        fv = self._fv
+        fv.args[0][:] = x0
+        fv.args[1][:] = sigma if self.stochastic else 0.0
+        fv.args[2][:] = U_flat
+        fv.args[3][0] = n_u
+        fv()
+        g, var_h = np.empty(self.s.N), np.empty(self.s.N)
+        Xs = self._Xs_val if self.stochastic else None
+        self._robust(Xs, self._Z_val, n_u, kappa, g, var_h)
+        return self._Z_val, Xs, g, var_h
+
+    @property
+    def Z(self) -> np.ndarray:
+        """Expected states (N+1, 8) of the last ``linearize``."""
+        return self._Z
+
+    @property
+    def dZ(self) -> np.ndarray:
+        """Their sensitivities (N+1, 8, 2N) to the stacked controls."""
+        return self._dZ
+
+    # ----------------------------------------------------------------- one RTI step
+    def step(self, x0: np.ndarray, ref_x: np.ndarray, ref_y: np.ndarray, ref_yaw: np.ndarray, ref_v: np.ndarray,
+             U: np.ndarray, kappa: float, n_u: int, sigma: np.ndarray) -> RtiResult:
+        """One GN-SQP step from the plan ``U`` (2, N); the reference arrays have N+1 points (node 0 first)."""
+        s, N = self.s, self.s.N
+        nv = NU * N
+        n_u = n_u if self.stochastic else 0
+        ref = (ref_x, ref_y, ref_yaw, ref_v)
+        t0 = time.perf_counter()
+        U_flat = np.asarray(U, dtype=float).reshape(NU, N).ravel(order="F")
+        self.linearize(x0, U_flat, kappa, n_u, sigma)
+        t_lin = time.perf_counter()
+        Z, dZ, g = self._Z, self._dZ, self.g
+
+        # Cost: Gauss-Newton on nodes 1..N and the inputs.
+        res = self._residuals(Z, ref)
+        J = np.empty((N, 4, nv))
+        J[:, 0:3] = dZ[1:, 0:3]
+        v = np.hypot(Z[1:, 3], Z[1:, 4])
+        J[:, 3] = (Z[1:, 3, None] * dZ[1:, 3] + Z[1:, 4, None] * dZ[1:, 4]) / v[:, None]
+        J *= self._sqrt_wy[:, :, None]
+        Jm = J.reshape(4 * N, nv)
+        H = self._H
+        H[:nv, :nv] = Jm.T @ Jm
+        H[self._diag, self._diag] += self._wu
+        if self.s.heading_curvature:
+            # The dominant neglected GN term: positions turn with the heading, p'' = -R(psi) v (dpsi)^2,
+            # weighted by the residuals downstream. Only its convex part is added.
+            res_p = res[:, :2] * self._sqrt_wy[:, :2]  # W (p - p_ref), nodes 1..N
+            downstream = np.cumsum(res_p[::-1], axis=0)[::-1]  # sum over k >= j+1, for j = 0..N-1
+            disp = Z[1:, :2] - Z[:-1, :2]
+            mu = np.maximum(-np.sum(downstream * disp, axis=1), 0.0)
+            Dpsi = dZ[:-1, 2]
+            H[:nv, :nv] += Dpsi.T @ (mu[:, None] * Dpsi)
+        self._f[:nv] = Jm.T @ res.ravel() + self._wu * U_flat
+        merit0 = self._merit(res, U_flat, g)
+
+        # Constraints: soft robustified h (rows 0..N-1, filled by linearize), steering bound on E[delta_f].
+        self._A[N:, :nv] = dZ[1:, 6]
+        delta = Z[1:, 6]
+        bu, bl = self._bu, self._bl
+        bu[:nv] = self._u_ub - U_flat
+        bl[:nv] = self._u_lb - U_flat
+        m0 = nv + N
+        bu[m0 : m0 + N] = 1.0 - g
+        bl[m0 : m0 + N] = -INF
+        bu[m0 + N :] = self.vehicle.delta_max - delta
+        bl[m0 + N :] = -self.vehicle.delta_max - delta
+        t_build = time.perf_counter()
+
+        if not (np.isfinite(H).all() and np.isfinite(self._f).all() and np.isfinite(self._A).all() and np.isfinite(bu).all()):
+            return self._fail(U, "nan", merit0, t0, t_lin, t_build, t_build)
+        sol, _, exitflag, info = daqp.solve(H, self._f, self._A, bu, bl, iter_limit=s.qp_iter_limit, time_limit=s.qp_time_limit_s)
+        t_qp = time.perf_counter()
+        iters = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
+        if exitflag < 0 or not np.all(np.isfinite(sol)):
+            return self._fail(U, "qp_failure" if exitflag < 0 else "nan", merit0, t0, t_lin, t_build, t_qp, exitflag, iters)
+
+        # Backtracking on the merit function with value-only rollouts.
+        dU = np.asarray(sol[:nv])
+        alpha = 1.0
+        for _ in range(s.line_search_steps + 1):
+            U_try = U_flat + alpha * dU
+            Z_try, Xs_try, g_try, var_try = self.evaluate(x0, U_try, kappa, n_u, sigma)
+            merit = self._merit(self._residuals(Z_try, ref), U_try, g_try)
+            if merit <= merit0 or alpha <= 2.0 ** -s.line_search_steps:
+                break
+            alpha *= 0.5
+        t_ls = time.perf_counter()
+        if not (np.isfinite(merit) and np.isfinite(Z_try).all()):
+            return self._fail(U, "nan", merit0, t0, t_lin, t_build, t_qp, exitflag, iters)
+        slack = np.maximum(g_try - 1.0, 0.0)
+        diverged = False
+        if n_u > 0:
+            Xs = Xs_try[: n_u + 1]
+            beta = np.abs(np.arctan2(Xs[..., 4], Xs[..., 3]))
+            diverged = bool(np.any(beta > s.sideslip_max_rad) or np.any(Xs[..., 3] < s.v_lon_min_mps) or not np.isfinite(Xs).all())
+        far = slack[s.infeasible_from_node - 1 :]
+        status = "infeasible" if diverged or (far.size and far.max() > s.infeasible_slack_tol) else "ok"
+        return RtiResult(
+            U=U_try.reshape(N, NU).T.copy(), status=status, slack=slack, g=g_try, var_h=var_try, Z=Z_try.T.copy(),
+            cost=merit, diverged=diverged, alpha=alpha, qp_exitflag=int(exitflag), qp_iterations=iters,
+            eval_ms=(t_build - t0 + t_ls - t_qp) * 1e3, qp_ms=(t_qp - t_build) * 1e3,
+            timings={"linearize_ms": (t_lin - t0) * 1e3, "build_ms": (t_build - t_lin) * 1e3, "line_search_ms": (t_ls - t_qp) * 1e3},
+        )
+
+    def _fail(self, U, status, merit0, t0, t_lin, t_build, t_qp, exitflag=0, iters=0) -> RtiResult:
+        N = self.s.N
+        return RtiResult(
+            U=np.array(U, dtype=float).reshape(NU, N), status=status, slack=np.full(N, np.nan), g=self.g.copy(),
+            var_h=self.var_h.copy(), Z=self._Z.T.copy(), cost=merit0, diverged=False, alpha=0.0, qp_exitflag=int(exitflag),
+            qp_iterations=iters, eval_ms=(t_build - t0) * 1e3, qp_ms=(t_qp - t_build) * 1e3,
+            timings={"linearize_ms": (t_lin - t0) * 1e3, "build_ms": (t_build - t_lin) * 1e3, "line_search_ms": 0.0},
+        )
