@@ -15,7 +15,8 @@ from asnmpc.errors import UserError
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Adaptive stochastic NMPC experiment runner.")
 tracks_app = typer.Typer(no_args_is_help=True, help="List, show, plot and import tracks.")
 app.add_typer(tracks_app, name="tracks")
-console = Console()
+# Tables are wide: outside a terminal (pipes, CI logs) do not fold them to 80 columns.
+console = Console(width=None if sys.stdout.isatty() else 200)
 err_console = Console(stderr=True)
 
 OverridesArg = typer.Argument(None, help="Hydra overrides, key=value (e.g. sim.duration_s=30 disturbance=paper).")
@@ -124,6 +125,39 @@ def simulate(
     folder, summary = run(cfg, node, ov)
     console.print(_table(f"simulate: {cfg.controller.name} on {cfg.track.name}", [{"metric": k, "value": v} for k, v in summary.items()]))
     console.print(f"run folder: {folder}")
+
+
+@app.command()
+def bench(
+    calls: int = typer.Option(1000, help="Timed controller calls per row (after the warm-up)."),
+    warmup: int = typer.Option(100, help="Calls before timing starts."),
+    out: Optional[Path] = typer.Option(None, help="Also write the table to this CSV file."),
+    overrides: Optional[list[str]] = OverridesArg,
+) -> None:
+    """Time the NMPC and the SNMPC (N_u = 5, 25, 38) in closed loop on monteblanco under the paper noise."""
+    import sys as _sys
+
+    from rich.progress import Progress
+
+    from asnmpc.atomic import write_atomic
+    from asnmpc.experiments.bench import default_rows, run_bench
+    from asnmpc.experiments.build import runs_root
+    from asnmpc.experiments.config import to_yaml
+    from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
+
+    if calls < 1 or warmup < 0:
+        raise UserError("--calls must be >= 1 and --warmup >= 0")
+    cfg, node, ov = _compose({}, ["track=monteblanco", "disturbance=paper", "controller=snmpc", *(overrides or [])])
+    with run_folder(runs_root(cfg), "bench", cfg.track.name, cfg.tag) as rf:
+        write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": cfg.seed}, _sys.argv))
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("bench rows", total=len(default_rows()))
+            table = run_bench(cfg, calls, warmup, on_row=lambda r: bar.advance(task))
+        write_atomic(rf.path / "bench.csv", lambda p: table.to_csv(p, index=False))
+        if out is not None:
+            write_atomic(out, lambda p: table.to_csv(p, index=False))
+    console.print(_table("bench (ms per controller call)", table.to_dict("records")))
+    console.print(f"run folder: {rf.final}")
 
 
 def main() -> None:

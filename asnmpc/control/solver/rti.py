@@ -17,19 +17,17 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import daqp
 import numpy as np
 
 from asnmpc.control.pce import Pce
 from asnmpc.control.settings import MpcSettings
 from asnmpc.control.solver.codegen import compiled
+from asnmpc.control.solver.qp import SoftQp
 from asnmpc.control.solver.trajectory import trajectory_function
 from asnmpc.fastcall import FastCall
 from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.model import NU, NX
 from asnmpc.vehicle.params import VehicleParams
-
-INF = 1e30
 
 
 @dataclass
@@ -72,6 +70,8 @@ class StructuredRti:
         s = self.s = settings
         self.vehicle = vehicle
         self.ggv = Ggv(vehicle.ggv)
+        g = vehicle.ggv
+        self._inv_ax2 = tuple(1.0 / x**2 for x in (g.ax_max_low_mps2, g.ax_max_high_mps2, g.ax_min_low_mps2, g.ax_min_high_mps2))
         self.stochastic = stochastic
         N = s.N
         self.pce = Pce.build(s.n_samples, 3, s.pce_degree) if stochastic else None
@@ -107,16 +107,10 @@ class StructuredRti:
         self._u_lb = np.tile([vehicle.jerk_min, -vehicle.omega_max], N)
         self._u_ub = np.tile([vehicle.jerk_max, vehicle.omega_max], N)
         self._diag = np.arange(nv)
-        self._H = np.zeros((nv + N, nv + N))
-        self._H[nv:, nv:] = s.slack_l2 * np.eye(N)
-        self._f = np.zeros(nv + N)
-        self._f[nv:] = s.slack_l1
-        self._A = np.zeros((2 * N, nv + N))
-        self._A[:N, nv:] = -np.eye(N)
-        self.dg = self._A[:N, :nv]  # the constraint rows of the QP matrix are filled in place
-        self._bu = np.zeros(nv + 3 * N)
-        self._bl = np.zeros(nv + 3 * N)
-        self._bu[nv : nv + N] = INF
+        self._H = np.zeros((nv, nv))
+        self._f = np.zeros(nv)
+        self.dg = np.zeros((N, nv))
+        self.qp = SoftQp(nv, N, N, s.slack_l1, s.slack_l2, s.qp_iter_limit, s.qp_time_limit_s)
 
     # ----------------------------------------------------------------- model pieces
     def _h(self, X: np.ndarray, dX: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
@@ -125,16 +119,17 @@ class StructuredRti:
         The ggv limit (by speed and the sign of a) is piecewise constant and treated as such.
         """
         v_lon, psi_dot, a = X[..., 3], X[..., 5], X[..., 7]
-        ax = self.ggv.ax_limit(a, v_lon)
-        ay = self.ggv.ay_max
-        h = (a / ax) ** 2 + (v_lon * psi_dot / ay) ** 2
+        p = self.ggv.p
+        low = v_lon < p.v_switch_mps
+        inv_ax2 = np.where(a >= 0.0, np.where(low, self._inv_ax2[0], self._inv_ax2[1]), np.where(low, self._inv_ax2[2], self._inv_ax2[3]))
+        inv_ay2 = 1.0 / self.ggv.ay_max**2
+        a_lat = v_lon * psi_dot
+        h = a * a * inv_ax2 + a_lat * a_lat * inv_ay2
         if dX is None:
             return h, None
-        dh = (
-            (2 * a / ax**2)[..., None] * dX[..., 7, :]
-            + (2 * v_lon * psi_dot**2 / ay**2)[..., None] * dX[..., 3, :]
-            + (2 * v_lon**2 * psi_dot / ay**2)[..., None] * dX[..., 5, :]
-        )
+        dh = (2 * a * inv_ax2)[..., None] * dX[..., 7, :]
+        dh += (2 * inv_ay2 * a_lat * psi_dot)[..., None] * dX[..., 3, :]
+        dh += (2 * inv_ay2 * a_lat * v_lon)[..., None] * dX[..., 5, :]
         return h, dh
 
     def _robust(self, Xs: np.ndarray | None, Z: np.ndarray, n_u: int, kappa: float, g: np.ndarray, var_h: np.ndarray,
@@ -208,7 +203,7 @@ class StructuredRti:
                 if k:
                     np.matmul(As[k], S[k, :, :, :c], out=S[k + 1, :, :, :c])
                 S[k + 1, :, :, c : c + NU] = Bs[k]
-            dZ[: n_u + 1] = np.einsum("i,kirc->krc", self.pce.A[0], S[: n_u + 1])
+            np.matmul(self.pce.A[0], S[: n_u + 1].reshape(n_u + 1, S.shape[1], -1), out=dZ[: n_u + 1].reshape(n_u + 1, -1))
         for k in range(n_u, N):
             c = NU * k
             if k:
@@ -262,7 +257,7 @@ class StructuredRti:
         J *= self._sqrt_wy[:, :, None]
         Jm = J.reshape(4 * N, nv)
         H = self._H
-        H[:nv, :nv] = Jm.T @ Jm
+        np.matmul(Jm.T, Jm, out=H)
         H[self._diag, self._diag] += self._wu
         if self.s.heading_curvature:
             # The dominant neglected GN term: positions turn with the heading, p'' = -R(psi) v (dpsi)^2,
@@ -272,33 +267,24 @@ class StructuredRti:
             disp = Z[1:, :2] - Z[:-1, :2]
             mu = np.maximum(-np.sum(downstream * disp, axis=1), 0.0)
             Dpsi = dZ[:-1, 2]
-            H[:nv, :nv] += Dpsi.T @ (mu[:, None] * Dpsi)
-        self._f[:nv] = Jm.T @ res.ravel() + self._wu * U_flat
+            H += Dpsi.T @ (mu[:, None] * Dpsi)
+        self._f[:] = Jm.T @ res.ravel() + self._wu * U_flat
         merit0 = self._merit(res, U_flat, g)
-
-        # Constraints: soft robustified h (rows 0..N-1, filled by linearize), steering bound on E[delta_f].
-        self._A[N:, :nv] = dZ[1:, 6]
-        delta = Z[1:, 6]
-        bu, bl = self._bu, self._bl
-        bu[:nv] = self._u_ub - U_flat
-        bl[:nv] = self._u_lb - U_flat
-        m0 = nv + N
-        bu[m0 : m0 + N] = 1.0 - g
-        bl[m0 : m0 + N] = -INF
-        bu[m0 + N :] = self.vehicle.delta_max - delta
-        bl[m0 + N :] = -self.vehicle.delta_max - delta
         t_build = time.perf_counter()
 
-        if not (np.isfinite(H).all() and np.isfinite(self._f).all() and np.isfinite(self._A).all() and np.isfinite(bu).all()):
+        # QP: soft robustified h on nodes 1..N, hard bound on E[delta_f], box on the inputs.
+        delta = Z[1:, 6]
+        dmax = self.vehicle.delta_max
+        if not (np.isfinite(H).all() and np.isfinite(self._f).all() and np.isfinite(self.dg).all() and np.isfinite(g).all()):
             return self._fail(U, "nan", merit0, t0, t_lin, t_build, t_build)
-        sol, _, exitflag, info = daqp.solve(H, self._f, self._A, bu, bl, iter_limit=s.qp_iter_limit, time_limit=s.qp_time_limit_s)
+        qp = self.qp.solve(H, self._f, self._u_lb - U_flat, self._u_ub - U_flat, self.dg, 1.0 - g, dZ[1:, 6], -dmax - delta, dmax - delta)
         t_qp = time.perf_counter()
-        iters = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
-        if exitflag < 0 or not np.all(np.isfinite(sol)):
+        exitflag, iters = qp.exitflag, qp.iterations
+        if exitflag < 0 or not np.all(np.isfinite(qp.d)):
             return self._fail(U, "qp_failure" if exitflag < 0 else "nan", merit0, t0, t_lin, t_build, t_qp, exitflag, iters)
 
         # Backtracking on the merit function with value-only rollouts.
-        dU = np.asarray(sol[:nv])
+        dU = qp.d
         alpha = 1.0
         for _ in range(s.line_search_steps + 1):
             U_try = U_flat + alpha * dU

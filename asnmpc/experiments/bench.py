@@ -1,0 +1,64 @@
+"""``asnmpc bench``: solver timing in closed loop, one row per controller configuration."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import pandas as pd
+
+from asnmpc.control.mpc import Mpc
+from asnmpc.experiments.build import build_noise, build_plant, build_track, cache_dir, sigma_listener
+from asnmpc.experiments.config import AppConfig
+from asnmpc.sim.simulator import ClosedLoop
+
+COLUMNS = ["controller", "n_u", "kappa", "calls", "median_ms", "p95_ms", "p99_ms", "max_ms", "eval_ms", "qp_ms", "lap_wall_s", "build_s", "stop_reason"]
+LAP_S = 110.0
+
+
+def default_rows(kappa: float = 0.42) -> list[tuple[str, int, float]]:
+    """The NMPC, and the SNMPC with N_u = 5, 25 and 38 at kappa = 0.42."""
+    return [("nmpc", 0, 0.0), ("snmpc", 5, kappa), ("snmpc", 25, kappa), ("snmpc", 38, kappa)]
+
+
+def bench_row(cfg: AppConfig, controller: str, n_u: int, kappa: float, calls: int, warmup: int) -> dict:
+    """Run ``warmup + calls`` closed-loop steps and time the controller calls after the warm-up."""
+    sim = dataclasses.replace(cfg.sim, duration_s=(calls + warmup) * cfg.sim.dt)
+    c = dataclasses.replace(cfg, sim=sim)
+    settings = dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt, n_u=n_u, kappa=kappa)
+    t0 = time.perf_counter()
+    mpc = Mpc(cfg.vehicle, settings, cache_dir(cfg) / "solvers", stochastic=(controller == "snmpc"))
+    build_s = time.perf_counter() - t0
+    c = dataclasses.replace(c, controller=dataclasses.replace(cfg.controller, name=controller))
+    loop = ClosedLoop(build_track(c), build_plant(c), mpc, c.sim, build_noise(c, c.seed), sigma_listener(c, mpc))
+    t0 = time.perf_counter()
+    res = loop.run()
+    wall = time.perf_counter() - t0
+    log = res.log.iloc[warmup:]
+    ms = log["solve_ms"].to_numpy()
+    steps = len(res.log)
+    return {
+        "controller": controller,
+        "n_u": n_u,
+        "kappa": kappa,
+        "calls": int(len(ms)),
+        "median_ms": float(np.median(ms)) if len(ms) else np.nan,
+        "p95_ms": float(np.percentile(ms, 95)) if len(ms) else np.nan,
+        "p99_ms": float(np.percentile(ms, 99)) if len(ms) else np.nan,
+        "max_ms": float(ms.max()) if len(ms) else np.nan,
+        "eval_ms": float(log["eval_ms"].median()) if len(ms) else np.nan,
+        "qp_ms": float(log["qp_ms"].median()) if len(ms) else np.nan,
+        "lap_wall_s": wall / steps * (LAP_S / cfg.sim.dt),
+        "build_s": build_s,
+        "stop_reason": res.summary["stop_reason"],
+    }
+
+
+def run_bench(cfg: AppConfig, calls: int, warmup: int, on_row=None) -> pd.DataFrame:
+    rows = []
+    for controller, n_u, kappa in default_rows():
+        rows.append(bench_row(cfg, controller, n_u, kappa, calls, warmup))
+        if on_row is not None:
+            on_row(rows[-1])
+    return pd.DataFrame(rows, columns=COLUMNS)
