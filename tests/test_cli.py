@@ -63,3 +63,38 @@ def test_user_errors_are_one_line(tmp_path, args, needle):
     assert lines[0].startswith("error: ") and needle in lines[0]
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "simulate").exists() or not any((tmp_path / "simulate").iterdir())
+
+
+def test_simulate_snmpc_under_paper_noise(tmp_path):
+    r = run_cli("simulate", "--controller", "snmpc", "--disturbance", "paper", "--track", "modena", "sim.duration_s=3", f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "simulate").iterdir()
+    log = pd.read_parquet(folder / "log.parquet")
+    assert set(log["status"]) <= {"ok", "qp_failure", "nan", "infeasible"}
+    assert {"kappa", "n_u", "max_slack", "eval_ms", "qp_ms"} <= set(log.columns)
+    assert (log["kappa"] == 0.42).all() and (log["n_u"] == 25).all()
+    assert (folder / "sigma_schedule.csv").is_file()
+
+
+@pytest.mark.parametrize(
+    "override, needle",
+    [("controller.mpc.kappa=-1", "kappa"), ("controller.mpc.n_u=40", "n_u"), ("controller.mpc.sigma_w=[0.1,-1,0]", "sigma_w"), ("controller.sigma_assumption=magic", "sigma_assumption")],
+)
+def test_bad_snmpc_parameters_are_one_line(tmp_path, override, needle):
+    r = run_cli("simulate", "--controller", "snmpc", override, "sim.duration_s=1", f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 2, r.stdout
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+    assert not (tmp_path / "simulate").exists() or not any((tmp_path / "simulate").iterdir())
+
+
+def test_bench_runs_and_writes_its_table(tmp_path):
+    out = tmp_path / "b.csv"
+    r = run_cli("bench", "--calls", "20", "--warmup", "5", "--out", str(out), f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    table = pd.read_csv(out)
+    assert list(table.columns[:12]) == ["controller", "n_u", "kappa", "calls", "median_ms", "p95_ms", "p99_ms", "max_ms", "eval_ms", "qp_ms", "lap_wall_s", "build_s"]
+    assert list(table["n_u"]) == [0, 5, 25, 38] and (table["calls"] == 20).all()
+    assert (table["median_ms"] > 0).all()
+    (folder,) = (tmp_path / "bench").iterdir()
+    assert (folder / "bench.csv").is_file() and (folder / "meta.json").is_file()

@@ -1,0 +1,62 @@
+"""Generated code: the compiled library is cached and reused across processes; the interpreted
+fallback gives the same controls."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from asnmpc.control.settings import MpcSettings
+from asnmpc.control.solver.rti import StructuredRti
+from asnmpc.vehicle.params import VehicleParams
+
+SCRIPT = """
+import json, sys, time
+from asnmpc.control.settings import MpcSettings
+from asnmpc.control.solver.rti import StructuredRti
+from asnmpc.vehicle.params import VehicleParams
+rti = StructuredRti(VehicleParams(), MpcSettings(N=12), sys.argv[1], stochastic=True)
+print(json.dumps(rti.build))
+"""
+
+
+def _build_in_subprocess(cache, env=None):
+    out = subprocess.run([sys.executable, "-c", SCRIPT, str(cache)], capture_output=True, text=True, check=True, env=env, timeout=600)
+    return json.loads(out.stdout.strip().splitlines()[-1]), out.stderr
+
+
+def test_second_process_reuses_the_compiled_library(tmp_path):
+    first, _ = _build_in_subprocess(tmp_path)
+    assert first["mode"] == "compiled" and first["build_s"] > 0
+    mtime = (tmp_path / first["path"].split("/")[-1]).stat().st_mtime_ns
+    second, _ = _build_in_subprocess(tmp_path)
+    assert second["mode"] == "compiled" and second["path"] == first["path"] and second["build_s"] == 0.0
+    assert (tmp_path / first["path"].split("/")[-1]).stat().st_mtime_ns == mtime
+    assert not list(tmp_path.glob(".build-*"))
+
+
+def test_without_a_compiler_it_runs_interpreted_and_says_so(tmp_path):
+    import os
+
+    env = dict(os.environ, CC="no-such-compiler-xyz")
+    info, stderr = _build_in_subprocess(tmp_path, env)
+    assert info["mode"] == "interpreted"
+    assert "no C compiler" in stderr
+    assert not list(tmp_path.glob("*.so"))
+
+
+def test_interpreted_gives_the_same_controls(tmp_path):
+    vp = VehicleParams()
+    s = MpcSettings(N=12)
+    compiled = StructuredRti(vp, s, tmp_path, stochastic=True)
+    interpreted = StructuredRti(vp, MpcSettings(N=12, compile=False), tmp_path, stochastic=True)
+    assert compiled.build["mode"] == "compiled" and interpreted.build["mode"] == "interpreted"
+    x0 = np.array([0, 0, 0.1, 18.0, 0.2, 0.25, 0.05, 0.5])
+    ref = (np.arange(13) * 1.5, 0.05 * np.arange(13) ** 2, 0.1 * np.arange(13) * 0.08 * 3, np.full(13, 18.5))
+    U = np.zeros((2, 12))
+    for _ in range(3):
+        a = compiled.step(x0, *ref, U, 0.42, 8, np.array([0.8, 0.35, 0.035]))
+        b = interpreted.step(x0, *ref, U, 0.42, 8, np.array([0.8, 0.35, 0.035]))
+        assert np.allclose(a.U, b.U, atol=1e-10, rtol=0)
+        U = a.U

@@ -1,0 +1,203 @@
+"""The SNMPC and its structured RTI solver: oracles, UPH semantics, run-time parameters, safeguards."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from asnmpc.control.mpc import Mpc
+from asnmpc.control.settings import MpcSettings
+from asnmpc.control.solver.converged import solve_converged
+from asnmpc.control.solver.rti import StructuredRti
+from asnmpc.errors import UserError
+from asnmpc.paths import cache_home
+from asnmpc.sim.simulator import ClosedLoop, SimSettings, initial_state
+from asnmpc.track.library import TrackLibrary
+from asnmpc.track.reference import Planner
+from asnmpc.vehicle.model import step_function
+
+SIGMA = np.array([0.8, 0.35, 0.035])
+
+
+@pytest.fixture(scope="module")
+def settings():
+    return MpcSettings()
+
+
+@pytest.fixture(scope="module")
+def rti_s(settings):
+    from asnmpc.vehicle.params import VehicleParams
+
+    return StructuredRti(VehicleParams(), settings, cache_home() / "solvers", stochastic=True)
+
+
+@pytest.fixture(scope="module")
+def rti_n(settings):
+    from asnmpc.vehicle.params import VehicleParams
+
+    return StructuredRti(VehicleParams(), settings, cache_home() / "solvers", stochastic=False)
+
+
+@pytest.fixture(scope="module")
+def corner():
+    """A state in a corner of monteblanco, its reference window and a plan."""
+    from asnmpc.vehicle.ggv import Ggv
+    from asnmpc.vehicle.params import VehicleParams
+
+    vp = VehicleParams()
+    track = TrackLibrary(cache_home() / "no-user-tracks").load("monteblanco", Ggv(vp.ggv))
+    x0 = initial_state(track, 1050.0, vp)
+    ref = Planner(track, 39, 0.08).window(*x0[:3])
+    U = np.tile([[0.3], [0.02]], (1, 38))
+    return x0, ref, U
+
+
+def _refs(ref):
+    return ref.x, ref.y, ref.yaw, ref.v
+
+
+def _fd_check(rti, x0, U_flat, n_u):
+    rti.linearize(x0, U_flat, 0.42, n_u, SIGMA)
+    dZ, dg = rti.dZ.copy(), rti.dg.copy()
+    eps = 1e-6
+    err_z = err_g = 0.0
+    for j in range(U_flat.size):
+        e = np.zeros_like(U_flat)
+        e[j] = eps
+        rti.linearize(x0, U_flat + e, 0.42, n_u, SIGMA)
+        Zp, gp = rti.Z.copy(), rti.g.copy()
+        rti.linearize(x0, U_flat - e, 0.42, n_u, SIGMA)
+        Zm, gm = rti.Z.copy(), rti.g.copy()
+        err_z = max(err_z, np.max(np.abs((Zp - Zm) / (2 * eps) - dZ[:, :, j])) / (1 + np.max(np.abs(dZ[:, :, j]))))
+        err_g = max(err_g, np.max(np.abs((gp - gm) / (2 * eps) - dg[:, j])) / (1 + np.max(np.abs(dg[:, j]))))
+    return err_z, err_g
+
+
+@pytest.mark.parametrize("n_u", [1, 12, 38])
+def test_structured_jacobian_matches_finite_differences(rti_s, corner, n_u):
+    x0, _, U = corner
+    rng = np.random.default_rng(n_u)
+    U_flat = U.ravel(order="F") + rng.normal(size=76) * np.tile([0.5, 0.02], 38)
+    err_z, err_g = _fd_check(rti_s, x0, U_flat, n_u)
+    assert err_z < 1e-6 and err_g < 1e-6
+
+
+def test_nmpc_jacobian_matches_finite_differences(rti_n, corner):
+    x0, _, U = corner
+    err_z, err_g = _fd_check(rti_n, x0, U.ravel(order="F"), 0)
+    assert err_z < 1e-6 and err_g < 1e-6
+
+
+def test_sigma_zero_gives_the_nmpc(rti_s, rti_n, corner):
+    x0, ref, U = corner
+    rs = rti_s.step(x0, *_refs(ref), U, 0.42, 25, np.zeros(3))
+    rn = rti_n.step(x0, *_refs(ref), U, 0.0, 0, np.zeros(3))
+    assert np.all(rs.var_h < 1e-20)  # zero up to rounding of the projection rows
+    assert np.allclose(rs.U, rn.U, atol=1e-9)
+    assert np.allclose(rs.g, rn.g, atol=1e-12)
+
+
+def test_uph_zero_gives_the_nmpc_even_with_noise(rti_s, rti_n, corner):
+    x0, ref, U = corner
+    rs = rti_s.step(x0, *_refs(ref), U, 0.42, 0, SIGMA)
+    rn = rti_n.step(x0, *_refs(ref), U, 0.0, 0, np.zeros(3))
+    assert np.allclose(rs.U, rn.U, atol=1e-9)
+
+
+@pytest.mark.parametrize("n_u", [5, 25, 38])
+def test_uph_semantics(rti_s, corner, vehicle, n_u):
+    """Samples and PCE below n_u, the expectation continued nominally from E[x_{n_u}] after it."""
+    x0, _, U = corner
+    U_flat = U.ravel(order="F")
+    rti_s.linearize(x0, U_flat, 0.42, n_u, SIGMA)
+    Z, var = rti_s.Z.copy(), rti_s.var_h.copy()
+    Xs = rti_s._Xs
+    a0 = rti_s.pce.A[0]
+    for k in range(n_u + 1):
+        assert np.allclose(Z[k], a0 @ Xs[k], atol=1e-10)
+    f = step_function(vehicle, 0.08)
+    z = Z[n_u]
+    for k in range(n_u, 38):
+        z = np.array(f(z, U[:, k])).ravel()
+        assert np.allclose(Z[k + 1], z, atol=1e-9)
+    # Var[h] on nodes 1..n_u-1 only (index k-1 is node k).
+    assert np.all(var[: n_u - 1] > 0)
+    assert np.all(var[n_u - 1 :] == 0)
+
+
+def test_kappa_and_uph_change_at_run_time_without_rebuild(vehicle, corner, settings):
+    mpc = Mpc(vehicle, settings, cache_home() / "solvers", stochastic=True)
+    functions = (mpc.rti._fc.f, mpc.rti._fv.f)
+    x0, ref, U = corner
+    U_flat = U.ravel(order="F")
+    mpc.set_params(kappa=0.2, n_u=25, sigma=SIGMA)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma)
+    g1, var = mpc.rti.g.copy(), mpc.rti.var_h.copy()
+    mpc.set_params(kappa=1.5)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma)
+    g2 = mpc.rti.g.copy()
+    sd = np.sqrt(var + settings.var_eps) - np.sqrt(settings.var_eps)
+    assert np.allclose(g2 - g1, 1.3 * sd, atol=1e-12)
+    assert np.any(g2 - g1 > 1e-3)
+    mpc.set_params(n_u=5)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma)
+    assert np.all(mpc.rti.var_h[4:] == 0) and np.all(mpc.rti.var_h[:4] > 0)
+    assert (mpc.rti._fc.f, mpc.rti._fv.f) == functions
+
+
+@pytest.mark.parametrize("bad", [{"kappa": -0.1}, {"n_u": 39}, {"n_u": -1}, {"sigma": [0.1, -0.2, 0.0]}, {"sigma": [0.1, 0.2]}])
+def test_bad_parameters_are_clear_errors(vehicle, settings, bad):
+    mpc = Mpc(vehicle, settings, cache_home() / "solvers", stochastic=True)
+    with pytest.raises(UserError):
+        mpc.set_params(**bad)
+
+
+def test_a_failed_call_falls_back_and_the_next_recovers(vehicle, settings, corner):
+    x0, ref, _ = corner
+    mpc = Mpc(vehicle, settings, cache_home() / "solvers", stochastic=True)
+    mpc.set_params(sigma=SIGMA)
+    mpc.reset(x0)
+    u0, info0 = mpc.step(x0, ref)
+    assert info0.status == "ok"
+    plan = mpc.U.copy()
+    bad = x0.copy()
+    bad[3] = np.nan
+    u1, info1 = mpc.step(bad, ref)
+    assert info1.status == "nan" and info1.values["fallback"] == 1.0
+    expected = 0.75 * plan[:, 0] + 0.25 * plan[:, 1]  # the plan shifted by 0.02 s of 0.08 s
+    assert np.allclose(u1, expected)
+    u2, info2 = mpc.step(x0, ref)
+    assert info2.status == "ok" and np.all(np.isfinite(u2))
+
+
+def test_rti_stays_close_to_the_converged_solution_in_closed_loop(vehicle, settings):
+    """Drive 6 s with the RTI; every 0.5 s compare its first control with the converged GN-SQP's."""
+    from asnmpc.vehicle.ggv import Ggv
+
+    track = TrackLibrary(cache_home() / "no-user-tracks").load("modena", Ggv(vehicle.ggv))
+    mpc = Mpc(vehicle, dataclasses.replace(settings, sigma_w=list(SIGMA)), cache_home() / "solvers", stochastic=True)
+    gaps = []
+
+    class Probe:
+        name, horizon = "probe", mpc.horizon
+
+        def reset(self, x0):
+            mpc.reset(x0)
+            self.k = 0
+
+        def step(self, x, ref):
+            warm = mpc.U.copy()
+            u, info = mpc.step(x, ref)
+            if self.k % 25 == 0 and self.k > 0:
+                from asnmpc.control.mpc import shift_plan
+
+                r, _ = solve_converged(mpc.rti, x, *_refs(ref), shift_plan(warm, 0.25), mpc.kappa, mpc.n_u, mpc.sigma)
+                gaps.append(np.abs(r.U[:, 0] - u))
+            self.k += 1
+            return u, info
+
+    ClosedLoop(track, vehicle, Probe(), SimSettings(duration_s=6.0, start_s=600.0)).run()
+    gaps = np.array(gaps)
+    assert len(gaps) >= 10
+    assert np.max(gaps[:, 0]) < 0.1  # jerk, m/s^3
+    assert np.max(gaps[:, 1]) < 0.005  # steering rate, rad/s
