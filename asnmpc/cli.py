@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -125,6 +126,27 @@ def simulate(
     folder, summary = run(cfg, node, ov)
     console.print(_table(f"simulate: {cfg.controller.name} on {cfg.track.name}", [{"metric": k, "value": v} for k, v in summary.items()]))
     console.print(f"run folder: {folder}")
+
+
+@app.command()
+def train(
+    adapt: Optional[str] = typer.Option(None, help="What the agent adapts: both, kappa, uph."),
+    track: Optional[str] = typer.Option(None, help="Training track (default: monteblanco)."),
+    steps: Optional[int] = typer.Option(None, help="Total environment steps (ppo.total_steps)."),
+    n_envs: int = typer.Option(os.cpu_count() or 1, help="Parallel environments (SubprocVecEnv), one solver thread each."),
+    seed: Optional[int] = typer.Option(None, help="Training seed."),
+    resume: Optional[Path] = typer.Option(None, help="Continue this training run folder from its last checkpoint."),
+    overrides: Optional[list[str]] = OverridesArg,
+) -> None:
+    """Train the look-ahead PPO agent that adapts kappa and T_u (default: SNMPC, paper noise, monteblanco)."""
+    from asnmpc.experiments.rl_env import rl_overrides
+    from asnmpc.experiments.train import run_training
+
+    extra = [f"seed={seed}"] if seed is not None else []
+    extra += [f"ppo.total_steps={steps}"] if steps is not None else []
+    cfg, node, ov = _compose({"track": track, "adapt": adapt}, rl_overrides([*extra, *(overrides or [])]))
+    folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps)
+    console.print(f"policy: {folder / 'policy.zip'} (best: {folder / 'best.zip'}); run folder: {folder}")
 
 
 @app.command()

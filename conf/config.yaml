@@ -7,6 +7,8 @@ defaults:
   - disturbance: none
   - sim: default
   - controller: baseline
+  - adapt: both
+  - ppo: default
   - _self_
 
 seed: 0

@@ -62,6 +62,7 @@ class Mpc:
             self.sigma = sig
 
     def reset(self, x0: np.ndarray) -> None:
+        self.rti.qp.reset()
         self.U = np.zeros((2, self.s.N))
         self._has_plan = False
         self.last = None

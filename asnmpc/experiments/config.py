@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Optional
 
 from hydra import compose, initialize_config_dir
@@ -18,6 +19,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from asnmpc.control.settings import MpcSettings
 from asnmpc.errors import UserError
+from asnmpc.rl.env import EnvSettings
 from asnmpc.paths import CONF_DIR
 from asnmpc.sim.simulator import SimSettings
 from asnmpc.vehicle.params import VehicleParams
@@ -70,6 +72,35 @@ class ControllerConfig:
 
 
 @dataclass
+class AdaptConfig:
+    """Which SNMPC parameters the agent adapts (``both``, ``kappa``, ``uph``, ``none``) and the fixed
+    values of the others: kappa 0.42 and T_u = 25 nodes (2 s)."""
+
+    mode: str = "both"
+    kappa_default: float = 0.42
+    n_u_default: int = 25
+
+
+@dataclass
+class PpoConfig:
+    """Stable-Baselines3 PPO hyperparameters and the training schedule."""
+
+    name: str = "default"
+    learning_rate: float = 7e-4
+    n_steps: int = 512
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    net_arch: list[int] = field(default_factory=lambda: [64, 64])
+    total_steps: int = 20_000
+    checkpoint_every: int = 1_000
+    eval_every: int = 2_000
+
+
+@dataclass
 class PathsConfig:
     """Output and data folders; empty means the default (``runs/`` in the repo, the user data folder)."""
 
@@ -85,6 +116,9 @@ class AppConfig:
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    adapt: AdaptConfig = field(default_factory=AdaptConfig)
+    rl: EnvSettings = field(default_factory=EnvSettings)
+    ppo: PpoConfig = field(default_factory=PpoConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)
     seed: int = 0
     tag: str = ""
@@ -140,6 +174,21 @@ def compose_config(overrides: list[str]) -> tuple[AppConfig, Any]:
     finally:
         GlobalHydra.instance().clear()
     return typed, node
+
+
+def load_config(path: Path) -> tuple[AppConfig, Any]:
+    """A resolved ``config.yaml`` of a run folder, validated against the schema."""
+    try:
+        raw = OmegaConf.load(path)
+        unknown = _unknown_keys(OmegaConf.to_container(raw), AppConfig)
+        if unknown:
+            raise UserError(f"{path}: unknown keys {', '.join(unknown)}")
+        node = OmegaConf.merge(OmegaConf.structured(AppConfig), raw)
+        return OmegaConf.to_object(node), node
+    except FileNotFoundError:
+        raise UserError(f"{path}: not found (expected a run folder's config.yaml)") from None
+    except (OmegaConfBaseException, ValueError) as e:
+        raise UserError(f"{path}: {_one_line(e)}") from None
 
 
 def to_yaml(node: Any) -> str:

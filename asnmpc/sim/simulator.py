@@ -75,21 +75,45 @@ class ClosedLoop:
         self.planner = Planner(track, n_ref, dt_ref)
         self.truth_projector = Projector(track)
 
-    def run(self, on_step: Callable[[int, int], None] | None = None) -> SimResult:
-        """Simulate until the duration, a NaN, leaving the track or (if set) the end of the lap."""
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.cfg.duration_s / self.cfg.dt))
+
+    def reset(self, start_s: float | None = None) -> np.ndarray:
+        """Put the vehicle on the race line (at ``start_s``, default the config's) and clear the log."""
         cfg, track = self.cfg, self.track
-        n_steps = int(round(cfg.duration_s / cfg.dt))
-        x = initial_state(track, cfg.start_s, self.plant)
-        self.controller.reset(x.copy())
+        n = self.n_steps
+        self.x = initial_state(track, cfg.start_s if start_s is None else start_s, self.plant)
+        self.controller.reset(self.x.copy())
         self.planner.reset()
         self.truth_projector.reset()
-        cols: dict[str, np.ndarray] = {}
-        arr = lambda name: cols.setdefault(name, np.full(n_steps, np.nan))  # noqa: E731
-        status = np.empty(n_steps, dtype=object)
-        extra: dict[str, np.ndarray] = {}
-        s_prev = self.truth_projector.project(x[0], x[1]).s
-        progress, lap_time, stop_reason, k = 0.0, None, "duration", 0
-        for k in range(n_steps):
+        self._cols: dict[str, np.ndarray] = {}
+        self._extra: dict[str, np.ndarray] = {}
+        self._status = np.empty(n, dtype=object)
+        self._s_prev = self.truth_projector.project(self.x[0], self.x[1]).s
+        self._progress = 0.0
+        self.k = 0
+        self.lap_time: float | None = None
+        self.stop_reason: str | None = None
+        return self.x.copy()
+
+    def _arr(self, name: str) -> np.ndarray:
+        return self._cols.setdefault(name, np.full(self.n_steps, np.nan))
+
+    @property
+    def done(self) -> bool:
+        return self.stop_reason is not None
+
+    def advance(self, n: int, on_step: Callable[[int, int], None] | None = None) -> int:
+        """Simulate up to ``n`` more steps; stop early at the duration, a NaN, leaving the track or (if
+        set) the end of the lap. Returns the number of steps logged."""
+        cfg, track, total = self.cfg, self.track, self.n_steps
+        done_before = self.k
+        while n > 0 and not self.done:
+            k, x = self.k, self.x
+            if k >= total:
+                self.stop_reason = "duration"
+                break
             t = k * cfg.dt
             if self.sigma_listener is not None and (k == 0 or (self.noise is not None and k % self.noise.period_steps == 0)):
                 self.sigma_listener(self.noise.sigma_at(k) if self.noise is not None else dict.fromkeys(SIGMA_KEYS, 0.0))
@@ -99,6 +123,7 @@ class ClosedLoop:
             # Log the state at t with the input applied from t.
             proj = self.truth_projector.project(x[0], x[1])
             v_ref_true = float(interp_periodic(track, track.v_ref, proj.s))
+            arr = self._arr
             arr("t")[k] = t
             for i, name in enumerate(STATE_NAMES):
                 arr(name)[k] = x[i]
@@ -111,37 +136,54 @@ class ClosedLoop:
             arr("e_v")[k] = np.hypot(x[3], x[4]) - v_ref_true
             arr("h")[k] = float(self.ggv.h(x[7], x[3] * x[5], x[3]))
             arr("solve_ms")[k] = info.solve_ms
-            status[k] = info.status
+            self._status[k] = info.status
             for key, val in info.values.items():
-                extra.setdefault(key, np.full(n_steps, np.nan))[k] = val
+                self._extra.setdefault(key, np.full(total, np.nan))[k] = val
+            self.k = k + 1
+            n -= 1
             if on_step is not None:
-                on_step(k, n_steps)
+                on_step(k, total)
 
-            d = proj.s - s_prev
-            progress += (d + 0.5 * track.length) % track.length - 0.5 * track.length
-            s_prev = proj.s
-            if lap_time is None and progress >= track.length:
-                lap_time = t
+            d = proj.s - self._s_prev
+            self._progress += (d + 0.5 * track.length) % track.length - 0.5 * track.length
+            self._s_prev = proj.s
+            if self.lap_time is None and self._progress >= track.length:
+                self.lap_time = t
                 if cfg.stop_at_lap:
-                    stop_reason = "lap"
+                    self.stop_reason = "lap"
                     break
             w_l = float(interp_periodic(track, track.w_left, proj.s))
             w_r = float(interp_periodic(track, track.w_right, proj.s))
             if proj.e_lat > w_l + cfg.off_track_margin_m or proj.e_lat < -(w_r + cfg.off_track_margin_m):
-                stop_reason = "off_track"
+                self.stop_reason = "off_track"
                 break
             self._step.args[0][:] = x
             self._step.args[1][:] = u
             self._step()
-            x = self._step.res[0].copy()
-            if not np.all(np.isfinite(x)):
-                stop_reason = "nan"
+            self.x = self._step.res[0].copy()
+            if not np.all(np.isfinite(self.x)):
+                self.stop_reason = "nan"
                 break
-        n = k + 1
-        data = {name: a[:n] for name, a in cols.items()}
-        data.update({name: a[:n] for name, a in extra.items()})
-        data["status"] = status[:n]
-        log = pd.DataFrame(data)
-        summary = summarize(log, stop_reason, lap_time, cfg.h_tolerance)
+            if self.k >= total:
+                self.stop_reason = "duration"
+        return self.k - done_before
+
+    def log(self, start: int = 0, stop: int | None = None) -> pd.DataFrame:
+        """The logged steps ``start:stop`` as a DataFrame."""
+        stop = self.k if stop is None else stop
+        data = {name: a[start:stop] for name, a in self._cols.items()}
+        data.update({name: a[start:stop] for name, a in self._extra.items()})
+        data["status"] = self._status[start:stop]
+        return pd.DataFrame(data)
+
+    def result(self) -> SimResult:
+        log = self.log()
+        summary = summarize(log, self.stop_reason or "duration", self.lap_time, self.cfg.h_tolerance)
         schedule = self.noise.schedule_table() if self.noise is not None else []
         return SimResult(log=log, summary=summary, sigma_schedule=schedule)
+
+    def run(self, on_step: Callable[[int, int], None] | None = None) -> SimResult:
+        """Simulate a whole run from the configured start."""
+        self.reset()
+        self.advance(self.n_steps, on_step)
+        return self.result()

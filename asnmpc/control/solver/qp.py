@@ -40,7 +40,6 @@ class SoftQp:
         self.A_hard = np.zeros((m, nv))
         self.bu_hard = np.zeros(nv + m)
         self.bl_hard = np.zeros(nv + m)
-        self.lam_hard = np.zeros(nv + m)
         # Slack variant: variables [d, s].
         self.H_soft = np.zeros((nv + n_soft, nv + n_soft))
         self.H_soft[nv:, nv:] = l2 * np.eye(n_soft)
@@ -51,8 +50,13 @@ class SoftQp:
         self.bu_soft = np.zeros(nv + n_soft + m)
         self.bl_soft = np.zeros(nv + n_soft + m)
         self.bu_soft[nv : nv + n_soft] = INF
-        self.lam_soft = np.zeros(nv + n_soft + m)
-        self.lam_soft[nv : nv + n_soft] = -1.0  # s >= 0 active at the lower bound
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start (a new run must not depend on the last one)."""
+        self.lam_hard = np.zeros(self.nv + self.ns + self.nh)
+        self.lam_soft = np.zeros(self.nv + 2 * self.ns + self.nh)
+        self.lam_soft[self.nv : self.nv + self.ns] = -1.0  # s >= 0 active at the lower bound
 
     def solve(self, H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, b: np.ndarray,
               C: np.ndarray, cl: np.ndarray, cu: np.ndarray) -> QpSolution:

@@ -1,0 +1,130 @@
+"""``asnmpc/ASNMPC-v0``: one step sets kappa and T_u, then the SNMPC drives for T_sw = 0.8 T_p.
+
+Observation (float32, each entry value / scale, see ``spaces.observation_fields``): the measured ego
+kinematic state (v_lon, v_lat, psi_dot, delta_f, a); the last interval's max |e_lat|, max |e_v|, whether
+any SNMPC call was infeasible, whether a constraint was violated; the SNMPC's assumed sigma_w; the
+current kappa and T_u / T_p; and the reference ahead (x, y in the measured ego frame, v) at every
+``ref_stride``-th of the N_p + 1 reference points. No map coordinate enters, so the observation does not
+change under a rigid motion of the whole map.
+
+Reward (paper Eq. 6): -A if any call in the interval had a status other than ``ok``; 0 if the true
+vehicle's h exceeded 1 + tolerance or it left the track; else A exp(-max |e_lat| / sigma_lat).
+An episode is one lap (terminated), or ends on leaving the track or a NaN (terminated); it is
+truncated at the first infeasible interval (when configured) or at the time limit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from asnmpc.control.mpc import Mpc
+from asnmpc.rl.spaces import ActionCodec, observation_fields
+from asnmpc.sim.disturbance import NoiseProcess, SigmaRanges
+from asnmpc.sim.simulator import ClosedLoop, SimSettings
+from asnmpc.track.track import Track
+from asnmpc.vehicle.params import VehicleParams
+
+OBS_CLIP = 10.0
+
+
+@dataclass
+class EnvSettings:
+    """Environment settings: switching time as a fraction of T_p, reward peak ``A`` and spread
+    ``sigma_lat_m`` (m), truncation, time limit (s), random start, reference subsampling."""
+
+    switch_fraction: float = 0.8
+    reward_A: float = 1.0
+    sigma_lat_m: float = 1.0
+    truncate_on_infeasible: bool = True
+    time_limit_s: float = 150.0
+    random_start: bool = True
+    ref_stride: int = 2
+
+
+class AsnmpcEnv(gym.Env):
+    """The SNMPC in closed loop as an environment; its solver is built inside (nothing is pickled)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, track: Track, plant: VehicleParams, mpc: Mpc, sim: SimSettings, ranges: SigmaRanges, period_s: float,
+                 settings: EnvSettings, codec: ActionCodec) -> None:
+        super().__init__()
+        self.track, self.mpc, self.settings, self.codec = track, mpc, settings, codec
+        self.ranges, self.period_s = ranges, period_s
+        sim = dataclasses.replace(sim, duration_s=settings.time_limit_s, stop_at_lap=True)
+        self.loop = ClosedLoop(track, plant, mpc, sim, None, self._on_sigma)
+        n_p, ts = mpc.s.N, mpc.s.Ts
+        self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / sim.dt)), 1)
+        self.ref_idx = np.arange(0, n_p + 1, settings.ref_stride)
+        self.fields = observation_fields(len(self.ref_idx))
+        self._scale = np.array([s for _, s in self.fields], dtype=np.float64)
+        self.action_space = codec.space
+        self.observation_space = gym.spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(len(self.fields),), dtype=np.float32)
+        self._last = np.zeros(4)
+
+    def layout(self) -> dict:
+        """What a policy trained on this environment expects: observation fields and action space."""
+        space = self.action_space
+        nvec = [int(v) for v in np.atleast_1d(getattr(space, "nvec", [getattr(space, "n", 1)]))]
+        return {
+            "observation": [{"name": n, "scale": s} for n, s in self.fields],
+            "action": {"mode": self.codec.mode, "nvec": nvec, "kappa_default": self.codec.kappa_default, "n_u_default": self.codec.n_u_default},
+            "n_p": self.mpc.s.N,
+            "ref_stride": self.settings.ref_stride,
+            "n_switch_steps": self.n_switch,
+        }
+
+    def _on_sigma(self, sig: dict[str, float]) -> None:
+        self.mpc.set_params(sigma=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
+
+    def _observation(self) -> np.ndarray:
+        loop, k = self.loop, min(self.loop.k, self.loop.n_steps - 1)
+        x = loop.x + (loop.noise.noise(k) if loop.noise is not None else 0.0)
+        ref = loop.planner.window(x[0], x[1], x[2])
+        c, s = np.cos(x[2]), np.sin(x[2])
+        dx, dy = ref.x[self.ref_idx] - x[0], ref.y[self.ref_idx] - x[1]
+        ego = np.column_stack([c * dx + s * dy, -s * dx + c * dy, ref.v[self.ref_idx]]).ravel()
+        head = [x[3], x[4], x[5], x[6], x[7], *self._last, *self.mpc.sigma, self.mpc.kappa, self.mpc.n_u / self.mpc.s.N]
+        obs = np.concatenate([head, ego]) / self._scale
+        return np.clip(obs, -OBS_CLIP, OBS_CLIP).astype(np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        noise_seed = int(self.np_random.integers(2**31 - 1))
+        self.loop.noise = NoiseProcess(self.ranges, self.loop.n_steps, self.loop.cfg.dt, self.period_s, noise_seed) if self.ranges.ranges else None
+        start = float(self.np_random.uniform(0.0, self.track.length)) if self.settings.random_start else self.loop.cfg.start_s
+        if options and "start_s" in options:
+            start = float(options["start_s"])
+        self.mpc.set_params(kappa=self.codec.kappa_default, n_u=self.codec.n_u_default)
+        self.loop.reset(start)
+        self._last = np.zeros(4)
+        # The first sigma assignment happens on the first simulated step; set it now for the observation.
+        if self.loop.noise is not None:
+            self._on_sigma(self.loop.noise.sigma_at(0))
+        else:
+            self.mpc.set_params(sigma=np.zeros(3))
+        return self._observation(), {"start_s": start, "noise_seed": noise_seed}
+
+    def step(self, action):
+        kappa, n_u = self.codec.decode(action)
+        self.mpc.set_params(kappa=kappa, n_u=n_u)
+        k0 = self.loop.k
+        self.loop.advance(self.n_switch)
+        seg = self.loop.log(k0, self.loop.k)
+        stop = self.loop.stop_reason
+        max_e_lat = float(np.abs(seg["e_lat"]).max()) if len(seg) else 0.0
+        max_e_v = float(np.abs(seg["e_v"]).max()) if len(seg) else 0.0
+        infeasible = bool((seg["status"] != "ok").any())
+        violated = bool((seg["h"] > 1.0 + self.loop.cfg.h_tolerance).any()) or stop == "off_track"
+        A = self.settings.reward_A
+        reward = -A if infeasible else (0.0 if violated else A * float(np.exp(-max_e_lat / self.settings.sigma_lat_m)))
+        self._last = np.array([max_e_lat, max_e_v, float(infeasible), float(violated)])
+        terminated = stop in ("lap", "off_track", "nan")
+        truncated = not terminated and ((infeasible and self.settings.truncate_on_infeasible) or stop == "duration")
+        info = {"kappa": kappa, "n_u": n_u, "max_abs_e_lat_m": max_e_lat, "infeasible": infeasible, "violated": violated,
+                "stop_reason": stop, "t": self.loop.k * self.loop.cfg.dt}
+        return self._observation(), float(reward), terminated, truncated, info

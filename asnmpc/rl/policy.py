@@ -1,0 +1,46 @@
+"""Saved policies: the SB3 model file beside a layout file; loading checks the layout first."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from asnmpc.atomic import write_text_atomic
+from asnmpc.errors import UserError
+
+LAYOUT = "layout.json"
+
+
+def write_layout(folder: Path, layout: dict) -> None:
+    write_text_atomic(Path(folder) / LAYOUT, json.dumps(layout, indent=2))
+
+
+def check_layout(policy_file: Path, expected: dict) -> None:
+    """A clear error when ``policy_file`` is missing or was trained on another observation/action layout."""
+    policy_file = Path(policy_file)
+    if not policy_file.is_file():
+        raise UserError(f"policy file {policy_file}: not found")
+    layout_file = policy_file.parent / LAYOUT
+    if not layout_file.is_file():
+        raise UserError(f"policy {policy_file}: no {LAYOUT} beside it (expected the layout the policy was trained with)")
+    try:
+        got = json.loads(layout_file.read_text())
+    except json.JSONDecodeError as e:
+        raise UserError(f"{layout_file}: not valid JSON ({e})") from None
+    for key in ("action", "observation", "n_p", "ref_stride"):
+        if got.get(key) != expected.get(key):
+            if key == "observation":
+                detail = f"{len(got.get(key) or [])} observation fields, the environment has {len(expected[key])}"
+                if len(got.get(key) or []) == len(expected[key]):
+                    detail = "the observation fields differ"
+            else:
+                detail = f"{got.get(key)} != {expected.get(key)}"
+            raise UserError(f"policy {policy_file}: layout mismatch in '{key}' ({detail})")
+
+
+def load_policy(policy_file: Path, expected_layout: dict):
+    """The PPO model in ``policy_file`` after checking its layout (no environment attached)."""
+    from stable_baselines3 import PPO
+
+    check_layout(policy_file, expected_layout)
+    return PPO.load(str(policy_file), device="cpu")

@@ -1,0 +1,64 @@
+"""Action decoding and the observation layout of the look-ahead agent (paper Sec. IV)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from asnmpc.errors import UserError
+
+MODES = ("both", "kappa", "uph", "none")
+KAPPA_STEPS = 21  # kappa = 0.0, 0.1, ..., 2.0
+
+
+@dataclass(frozen=True)
+class ActionCodec:
+    """Maps an action to (kappa, n_u) for one adaptation mode.
+
+    both: MultiDiscrete([21, N_p]) -> kappa = 0.1 i, n_u = j + 1; kappa: Discrete(21) with n_u fixed;
+    uph: Discrete(N_p) with kappa fixed; none: Discrete(1), both fixed (the static SNMPC).
+    """
+
+    mode: str
+    n_p: int
+    kappa_default: float
+    n_u_default: int
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise UserError(f"adapt.mode: expected one of {', '.join(MODES)}, got '{self.mode}'")
+
+    @property
+    def space(self) -> gym.Space:
+        if self.mode == "both":
+            return gym.spaces.MultiDiscrete([KAPPA_STEPS, self.n_p])
+        if self.mode == "kappa":
+            return gym.spaces.Discrete(KAPPA_STEPS)
+        if self.mode == "uph":
+            return gym.spaces.Discrete(self.n_p)
+        return gym.spaces.Discrete(1)
+
+    def decode(self, action) -> tuple[float, int]:
+        a = np.asarray(action).ravel()
+        if self.mode == "both":
+            return round(0.1 * int(a[0]), 10), int(a[1]) + 1
+        if self.mode == "kappa":
+            return round(0.1 * int(a[0]), 10), self.n_u_default
+        if self.mode == "uph":
+            return self.kappa_default, int(a[0]) + 1
+        return self.kappa_default, self.n_u_default
+
+
+def observation_fields(n_ref: int) -> list[tuple[str, float]]:
+    """(name, scale) of each observation entry; the observation is value / scale (about unit size)."""
+    fields = [
+        ("v_lon_mps", 40.0), ("v_lat_mps", 5.0), ("psi_dot_radps", 1.0), ("delta_f_rad", 0.61), ("a_mps2", 5.0),
+        ("last_max_abs_e_lat_m", 2.0), ("last_max_abs_e_v_mps", 5.0), ("last_infeasible", 1.0), ("last_violation", 1.0),
+        ("sigma_v_lon_mps", 1.5), ("sigma_v_lat_mps", 1.5), ("sigma_psi_dot_radps", 0.1),
+        ("kappa", 2.0), ("T_u_over_T_p", 1.0),
+    ]
+    for i in range(n_ref):
+        fields += [(f"ref{i}_x_ego_m", 100.0), (f"ref{i}_y_ego_m", 100.0), (f"ref{i}_v_mps", 40.0)]
+    return fields

@@ -1,0 +1,4 @@
+# The agent adapts: both (paper Sec. IV-A). Fixed values for what it does not adapt.
+mode: both
+kappa_default: 0.42
+n_u_default: 25

@@ -1,0 +1,172 @@
+"""The RL environment and PPO training: checkers, actions, rewards, invariance, truncation, resume, layout."""
+
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import pytest
+
+import asnmpc.rl  # noqa: F401  (registers asnmpc/ASNMPC-v0)
+from asnmpc.errors import UserError
+from asnmpc.experiments.config import compose_config
+from asnmpc.experiments.rl_env import build_env, rl_overrides
+from asnmpc.rl.policy import check_layout
+from asnmpc.rl.spaces import ActionCodec
+from asnmpc.track.track import Track
+
+SHORT = ["rl.time_limit_s=12", "controller.mpc.N=12", "controller.mpc.n_u=8", "adapt.n_u_default=8"]
+
+
+def _env(*overrides):
+    cfg, _ = compose_config(rl_overrides([*SHORT, *overrides]))
+    return build_env(cfg)
+
+
+def test_registered_env_passes_both_checkers():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("asnmpc/ASNMPC-v0", overrides=SHORT).unwrapped
+    check_env(env, skip_render_check=True)
+    sb3_check_env(env)
+
+
+@pytest.mark.parametrize(
+    "mode, action, expected",
+    [("both", [0, 0], (0.0, 1)), ("both", [20, 37], (2.0, 38)), ("both", [4, 24], (0.4, 25)),
+     ("kappa", 7, (0.7, 25)), ("uph", 9, (0.42, 10)), ("none", 0, (0.42, 25))],
+)
+def test_action_decoding(mode, action, expected):
+    codec = ActionCodec(mode, 38, 0.42, 25)
+    assert codec.decode(action) == pytest.approx(expected)
+    assert codec.space.contains(np.asarray(action) if mode == "both" else action)
+
+
+def test_action_spaces_by_mode():
+    assert ActionCodec("both", 38, 0.42, 25).space == gym.spaces.MultiDiscrete([21, 38])
+    assert ActionCodec("kappa", 38, 0.42, 25).space == gym.spaces.Discrete(21)
+    assert ActionCodec("uph", 38, 0.42, 25).space == gym.spaces.Discrete(38)
+    with pytest.raises(UserError, match="adapt.mode"):
+        ActionCodec("all", 38, 0.42, 25)
+
+
+def test_reward_is_exp_of_max_lateral_deviation_without_trouble():
+    env = _env("disturbance=none")
+    env.reset(seed=0)
+    obs, r, term, trunc, info = env.step(np.array([4, 10]))
+    seg = env.loop.log(0, env.loop.k)
+    assert not info["infeasible"] and not info["violated"]
+    assert r == pytest.approx(np.exp(-np.abs(seg["e_lat"]).max() / 1.0))
+    assert obs[5] == pytest.approx(np.float32(np.abs(seg["e_lat"]).max() / 2.0))
+
+
+def test_reward_cases_from_the_interval(monkeypatch):
+    env = _env("disturbance=none", "rl.truncate_on_infeasible=false")
+    env.reset(seed=0)
+    original = env.loop.log
+
+    def patched(status=None, h=None):
+        def log(a, b):
+            seg = original(a, b)
+            if status is not None:
+                seg.loc[seg.index[3], "status"] = status
+            if h is not None:
+                seg.loc[seg.index[5], "h"] = h
+            return seg
+        return log
+
+    monkeypatch.setattr(env.loop, "log", patched(status="infeasible"))
+    _, r, _, trunc, info = env.step(np.array([4, 10]))
+    assert r == -1.0 and info["infeasible"] and not trunc
+    monkeypatch.setattr(env.loop, "log", patched(h=1.5))
+    _, r, _, _, info = env.step(np.array([4, 10]))
+    assert r == 0.0 and info["violated"]
+    monkeypatch.setattr(env.loop, "log", patched(status="qp_failure", h=1.5))
+    _, r, _, _, _ = env.step(np.array([4, 10]))
+    assert r == -1.0  # infeasibility outranks a violation
+
+
+def test_truncation_at_the_first_infeasible_interval(monkeypatch):
+    env = _env("disturbance=none")
+    env.reset(seed=0)
+    original = env.loop.log
+
+    def log(a, b):
+        seg = original(a, b)
+        seg.loc[seg.index[0], "status"] = "nan"
+        return seg
+
+    monkeypatch.setattr(env.loop, "log", log)
+    _, r, term, trunc, _ = env.step(np.array([4, 10]))
+    assert trunc and not term and r == -1.0
+
+
+def test_observation_is_invariant_to_a_rigid_motion_of_the_map():
+    env_a = _env("disturbance=none", "track=oval", "rl.random_start=false")
+    env_b = _env("disturbance=none", "track=oval", "rl.random_start=false")
+    t = env_a.track
+    phi, shift = 1.1, np.array([350.0, -1200.0])
+    c, s = np.cos(phi), np.sin(phi)
+    moved = Track("oval_moved", c * t.x - s * t.y + shift[0], s * t.x + c * t.y + shift[1], t.v_ref, t.w_left, t.w_right)
+    env_b.track = moved
+    env_b.loop.track = moved
+    from asnmpc.track.projection import Projector
+    from asnmpc.track.reference import Planner
+
+    env_b.loop.planner = Planner(moved, *env_b.loop.controller.horizon)
+    env_b.loop.truth_projector = Projector(moved)
+    oa, _ = env_a.reset(seed=3)
+    ob, _ = env_b.reset(seed=3)
+    assert np.allclose(oa, ob, atol=1e-4)
+    for action in ([3, 8], [10, 11]):
+        oa, ra, *_ = env_a.step(np.array(action))
+        ob, rb, *_ = env_b.step(np.array(action))
+        assert np.allclose(oa, ob, atol=1e-3) and ra == pytest.approx(rb, abs=1e-6)
+
+
+def _train(tmp_path, *args):
+    cmd = [sys.executable, "-m", "asnmpc.cli", "train", "--n-envs", "1", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=tmp_path)
+
+
+TINY = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=16", *SHORT]
+
+
+def test_short_training_writes_a_loadable_policy_and_resume_continues(tmp_path):
+    r = _train(tmp_path, "--steps", "16", *TINY, f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "train").iterdir()
+    for f in ("policy.zip", "best.zip", "layout.json", "config.yaml", "meta.json", "checkpoints/last.zip", "eval.csv", "logs/progress.csv"):
+        assert (folder / f).is_file(), f
+    assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 16
+    r = _train(tmp_path, "--resume", str(folder), "--steps", "32")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 32
+    progress = pd.read_csv(folder / "logs" / "progress.csv")
+    assert progress["time/total_timesteps"].max() == 32
+    from stable_baselines3 import PPO
+
+    model = PPO.load(str(folder / "policy.zip"), device="cpu")
+    assert model.num_timesteps == 32
+    env = _env()
+    check_layout(folder / "policy.zip", env.layout())
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)
+
+
+def test_layout_mismatch_is_a_clear_error(tmp_path):
+    env = _env()
+    layout = env.layout()
+    (tmp_path / "policy.zip").write_bytes(b"zip")
+    (tmp_path / "layout.json").write_text(json.dumps({**layout, "action": {**layout["action"], "mode": "kappa", "nvec": [21]}}))
+    with pytest.raises(UserError, match="layout mismatch in 'action'"):
+        check_layout(tmp_path / "policy.zip", layout)
+    (tmp_path / "layout.json").write_text(json.dumps({**layout, "observation": layout["observation"][:-3]}))
+    with pytest.raises(UserError, match="observation"):
+        check_layout(tmp_path / "policy.zip", layout)
+    with pytest.raises(UserError, match="not found"):
+        check_layout(tmp_path / "missing.zip", layout)
