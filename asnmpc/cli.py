@@ -154,15 +154,18 @@ def bench(
     calls: int = typer.Option(1000, help="Timed controller calls per row (after the warm-up)."),
     warmup: int = typer.Option(100, help="Calls before timing starts."),
     out: Optional[Path] = typer.Option(None, help="Also write the table to this CSV file."),
+    rl: bool = typer.Option(False, "--rl", help="Instead: RL environment steps/s and MPC calls/s with 1 and 2 workers."),
+    rl_steps: int = typer.Option(40, help="Environment steps per row with --rl."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
-    """Time the NMPC and the SNMPC (N_u = 5, 25, 38) in closed loop on monteblanco under the paper noise."""
+    """Time the NMPC and the SNMPC (N_u = 5, 25, 38) in closed loop on monteblanco under the paper noise,
+    or with --rl the RL environment's throughput."""
     import sys as _sys
 
     from rich.progress import Progress
 
     from asnmpc.atomic import write_atomic
-    from asnmpc.experiments.bench import default_rows, run_bench
+    from asnmpc.experiments.bench import default_rows, run_bench, run_rl_bench
     from asnmpc.experiments.build import runs_root
     from asnmpc.experiments.config import to_yaml
     from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
@@ -173,12 +176,16 @@ def bench(
     with run_folder(runs_root(cfg), "bench", cfg.track.name, cfg.tag) as rf:
         write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": cfg.seed}, _sys.argv))
         with Progress(console=console, transient=True) as bar:
-            task = bar.add_task("bench rows", total=len(default_rows()))
-            table = run_bench(cfg, calls, warmup, on_row=lambda r: bar.advance(task))
-        write_atomic(rf.path / "bench.csv", lambda p: table.to_csv(p, index=False))
+            task = bar.add_task("bench rows", total=2 if rl else len(default_rows()))
+            if rl:
+                table = run_rl_bench(cfg, rl_steps, on_row=lambda r: bar.advance(task))
+            else:
+                table = run_bench(cfg, calls, warmup, on_row=lambda r: bar.advance(task))
+        name = "bench_rl.csv" if rl else "bench.csv"
+        write_atomic(rf.path / name, lambda p: table.to_csv(p, index=False))
         if out is not None:
             write_atomic(out, lambda p: table.to_csv(p, index=False))
-    console.print(_table("bench (ms per controller call)", table.to_dict("records")))
+    console.print(_table("RL environment throughput" if rl else "bench (ms per controller call)", table.to_dict("records")))
     console.print(f"run folder: {rf.final}")
 
 

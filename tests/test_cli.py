@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -98,3 +99,13 @@ def test_bench_runs_and_writes_its_table(tmp_path):
     assert (table["median_ms"] > 0).all()
     (folder,) = (tmp_path / "bench").iterdir()
     assert (folder / "bench.csv").is_file() and (folder / "meta.json").is_file()
+
+
+def test_bench_rl_rows(tmp_path):
+    r = run_cli("bench", "--rl", "--rl-steps", "2", "rl.time_limit_s=5", "controller.mpc.N=12", "controller.mpc.n_u=8", "adapt.n_u_default=8",
+                "--out", str(tmp_path / "rl.csv"), f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    table = pd.read_csv(tmp_path / "rl.csv")
+    assert list(table["workers"]) == [1, 2]
+    assert (table["env_steps_per_s"] > 0).all()
+    assert np.allclose(table["mpc_calls_per_s"] / table["env_steps_per_s"], round(0.8 * 12 * 0.08 / 0.02))

@@ -62,3 +62,42 @@ def run_bench(cfg: AppConfig, calls: int, warmup: int, on_row=None) -> pd.DataFr
         if on_row is not None:
             on_row(rows[-1])
     return pd.DataFrame(rows, columns=COLUMNS)
+
+
+RL_COLUMNS = ["workers", "env_steps", "env_steps_per_s", "mpc_calls_per_s", "wall_s"]
+
+
+def rl_row(cfg: AppConfig, workers: int, steps: int) -> dict:
+    """Environment steps per second with ``workers`` parallel environments and random actions."""
+    import functools
+
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    from asnmpc.experiments.rl_env import build_env
+    from asnmpc.rl.train import _worker
+
+    factories = [_worker(functools.partial(build_env, cfg)) for _ in range(workers)]
+    vec = SubprocVecEnv(factories, start_method="fork") if workers > 1 else DummyVecEnv(factories)
+    try:
+        vec.seed(cfg.seed)
+        vec.reset()
+        n_switch = vec.get_attr("n_switch")[0]
+        vec.action_space.seed(cfg.seed)
+        done = 0
+        t0 = time.perf_counter()
+        while done < steps:
+            vec.step(np.array([vec.action_space.sample() for _ in range(workers)]))
+            done += workers
+        wall = time.perf_counter() - t0
+    finally:
+        vec.close()
+    return {"workers": workers, "env_steps": done, "env_steps_per_s": done / wall, "mpc_calls_per_s": done * n_switch / wall, "wall_s": wall}
+
+
+def run_rl_bench(cfg: AppConfig, steps: int, on_row=None) -> pd.DataFrame:
+    rows = []
+    for workers in (1, 2):
+        rows.append(rl_row(cfg, workers, steps))
+        if on_row is not None:
+            on_row(rows[-1])
+    return pd.DataFrame(rows, columns=RL_COLUMNS)
