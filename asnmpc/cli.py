@@ -128,6 +128,62 @@ def simulate(
     console.print(f"run folder: {folder}")
 
 
+@app.command("eval")
+def eval_(
+    track: list[str] = typer.Option(["modena"], help="Track(s); repeat the option for several."),
+    scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, feasibility (repeatable)."),
+    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help="nmpc, ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph (repeatable)."),
+    seeds: int = typer.Option(5, help="Seeds per job; every controller faces the same noise for a seed."),
+    policy: Optional[Path] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents)."),
+    executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
+    workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
+    address: Optional[str] = typer.Option(None, help="Ray cluster address (default: start a local Ray)."),
+    resume: Optional[Path] = typer.Option(None, help="Finish an interrupted eval folder (skips finished jobs)."),
+    overrides: Optional[list[str]] = OverridesArg,
+) -> None:
+    """Compare controllers over seeds: runs.csv, summary.csv (gain over ssnmpc), plots."""
+    from asnmpc.experiments.evaluate import evaluate, plan
+
+    if resume is not None and not (resume / "jobs").is_dir() and not (resume / "config.yaml").is_file():
+        raise UserError(f"--resume {resume}: not an eval folder")
+    base = list(overrides or [])
+    jobs = plan(controller, scenario, track, seeds, str(policy) if policy else None)
+    folder, runs, summary = evaluate(jobs, base, "eval", resume, executor, workers, address)
+    cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "max_abs_e_lat_m_ci95", "rms_e_lat_m", "infeasible_calls",
+            "constraint_violations", "laps_completed", "early_stops", "improvement_max_e_lat_pct"]
+    console.print(_table("eval: mean over seeds (ci95 = half-width); improvement in max |e_lat| over ssnmpc [%]", summary[cols].to_dict("records")))
+    console.print(f"run folder: {folder}")
+
+
+@app.command()
+def ablate(
+    seeds: int = typer.Option(5, help="Seeds per job."),
+    quick: bool = typer.Option(False, help="Check the pipeline: 20 s runs, 1 seed, monteblanco and modena."),
+    controller: Optional[list[str]] = typer.Option(None, help="Override the controllers (default: ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph)."),
+    executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
+    workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
+    address: Optional[str] = typer.Option(None, help="Ray cluster address."),
+    resume: Optional[Path] = typer.Option(None, help="Finish an interrupted ablate folder (skips finished jobs, same tables)."),
+    overrides: Optional[list[str]] = OverridesArg,
+) -> None:
+    """The paper's study: controllers x {nominal, accurate, inaccurate} x {monteblanco, modena, lvms} x seeds,
+    plus the feasibility scenario on monteblanco; tables, plots and report.md beside the paper's numbers."""
+    from asnmpc.experiments.evaluate import evaluate, plan
+    from asnmpc.experiments.report import write_report
+
+    controllers = list(controller or ["ssnmpc", "asnmpc", "asnmpc-kappa", "asnmpc-uph"])
+    tracks = ["monteblanco", "modena"] if quick else ["monteblanco", "modena", "lvms"]
+    scenarios = ["nominal", "accurate"] if quick else ["nominal", "accurate", "inaccurate"]
+    n_seeds = 1 if quick else seeds
+    base = (["sim.duration_s=20"] if quick else []) + list(overrides or [])
+    jobs = plan(controllers, scenarios, tracks, n_seeds, None) + plan(controllers, ["feasibility"], ["monteblanco"], n_seeds, None)
+    folder, runs, summary = evaluate(jobs, base, "ablate", resume, executor, workers, address)
+    report = write_report(folder, runs, summary)
+    cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "infeasible_calls", "laps_completed", "early_stops", "improvement_max_e_lat_pct"]
+    console.print(_table("ablate: mean over seeds; improvement in max |e_lat| over ssnmpc [%]", summary[cols].to_dict("records")))
+    console.print(f"report: {report}")
+
+
 @app.command()
 def train(
     adapt: Optional[str] = typer.Option(None, help="What the agent adapts: both, kappa, uph."),

@@ -43,6 +43,8 @@ class EnvSettings:
     time_limit_s: float = 150.0
     random_start: bool = True
     ref_stride: int = 2
+    stop_at_lap: bool = True  # evaluation runs a fixed duration instead
+    sigma_assumption: str = "accurate"  # or "fixed": the SNMPC keeps controller.mpc.sigma_w
 
 
 class AsnmpcEnv(gym.Env):
@@ -55,7 +57,8 @@ class AsnmpcEnv(gym.Env):
         super().__init__()
         self.track, self.mpc, self.settings, self.codec = track, mpc, settings, codec
         self.ranges, self.period_s = ranges, period_s
-        sim = dataclasses.replace(sim, duration_s=settings.time_limit_s, stop_at_lap=True)
+        sim = dataclasses.replace(sim, duration_s=settings.time_limit_s, stop_at_lap=settings.stop_at_lap)
+        self._fixed_sigma = np.array(mpc.sigma)
         self.loop = ClosedLoop(track, plant, mpc, sim, None, self._on_sigma)
         n_p, ts = mpc.s.N, mpc.s.Ts
         self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / sim.dt)), 1)
@@ -79,7 +82,10 @@ class AsnmpcEnv(gym.Env):
         }
 
     def _on_sigma(self, sig: dict[str, float]) -> None:
-        self.mpc.set_params(sigma=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
+        if self.settings.sigma_assumption == "fixed":
+            self.mpc.set_params(sigma=self._fixed_sigma)
+        else:
+            self.mpc.set_params(sigma=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
 
     def _observation(self) -> np.ndarray:
         loop, k = self.loop, min(self.loop.k, self.loop.n_steps - 1)
@@ -95,6 +101,8 @@ class AsnmpcEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         noise_seed = int(self.np_random.integers(2**31 - 1))
+        if options and "noise_seed" in options:
+            noise_seed = int(options["noise_seed"])
         self.loop.noise = NoiseProcess(self.ranges, self.loop.n_steps, self.loop.cfg.dt, self.period_s, noise_seed) if self.ranges.ranges else None
         start = float(self.np_random.uniform(0.0, self.track.length)) if self.settings.random_start else self.loop.cfg.start_s
         if options and "start_s" in options:
@@ -103,10 +111,7 @@ class AsnmpcEnv(gym.Env):
         self.loop.reset(start)
         self._last = np.zeros(4)
         # The first sigma assignment happens on the first simulated step; set it now for the observation.
-        if self.loop.noise is not None:
-            self._on_sigma(self.loop.noise.sigma_at(0))
-        else:
-            self.mpc.set_params(sigma=np.zeros(3))
+        self._on_sigma(self.loop.noise.sigma_at(0) if self.loop.noise is not None else {"v_lon": 0.0, "v_lat": 0.0, "psi_dot": 0.0})
         return self._observation(), {"start_s": start, "noise_seed": noise_seed}
 
     def step(self, action):

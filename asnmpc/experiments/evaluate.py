@@ -1,0 +1,100 @@
+"""``asnmpc eval`` (and the engine of ``asnmpc ablate``): run jobs, assemble tables, draw the figures."""
+
+from __future__ import annotations
+
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+import pandas as pd
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from asnmpc.atomic import write_atomic
+from asnmpc.errors import UserError
+from asnmpc.experiments import plots
+from asnmpc.experiments.build import build_track, runs_root
+from asnmpc.experiments.config import compose_config, to_yaml
+from asnmpc.experiments.executor import run_all
+from asnmpc.experiments.jobs import Job, run_job, validate
+from asnmpc.experiments.rundir import collect_meta, write_provenance
+from asnmpc.experiments.tables import collect_runs, summarize
+from asnmpc.vehicle.ggv import Ggv
+
+
+def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds: int, policy: str | None) -> list[Job]:
+    if seeds < 1:
+        raise UserError(f"--seeds: expected at least 1, got {seeds}")
+    return [Job(c, sc, tr, s, policy if (policy and c.startswith("asnmpc")) else None)
+            for tr in tracks for sc in scenarios for c in controllers for s in range(seeds)]
+
+
+def _run(job: Job, base: list[str], folder: str) -> str:
+    run_job(job, base, Path(folder))
+    return job.key
+
+
+def new_folder(command: str, track: str, tag: str, root: Path) -> Path:
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    base = root / command / "_".join(x for x in (stamp, Path(track).stem, tag) if x)
+    folder, i = base, 1
+    while folder.exists():
+        i += 1
+        folder = base.with_name(f"{base.name}-{i}")
+    folder.mkdir(parents=True)
+    return folder
+
+
+def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, workers: int | None, address: str | None, show: bool = True) -> None:
+    """Run the jobs whose folder has no ``summary.json`` yet (an interrupted run resumes where it stopped)."""
+    pending = [j for j in jobs if not (folder / "jobs" / j.key / "summary.json").is_file()]
+    args = [(j, base, str(folder / "jobs" / j.key)) for j in pending]
+    cols = (TextColumn("jobs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*cols, transient=True, disable=not show) as bar:
+        task = bar.add_task("jobs", total=len(jobs), completed=len(jobs) - len(pending))
+        for _ in run_all(_run, args, executor, workers, address):
+            bar.advance(task)
+
+
+def write_tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    runs = collect_runs(folder / "jobs")
+    summary = summarize(runs)
+    write_atomic(folder / "runs.csv", lambda p: runs.to_csv(p, index=False))
+    write_atomic(folder / "summary.csv", lambda p: summary.to_csv(p, index=False))
+    return runs, summary
+
+
+def draw(folder: Path, runs: pd.DataFrame, base: list[str]) -> list[Path]:
+    """The figures per (scenario, track) from each controller's first seed; box plots over all seeds."""
+    out = []
+    (folder / "plots").mkdir(exist_ok=True)
+    for (sc, tr), g in runs.groupby(["scenario", "track"]):
+        seed = int(g["seed"].min())
+        logs = {c: pd.read_parquet(folder / "jobs" / Job(c, sc, tr, seed).key / "log.parquet") for c in sorted(set(g["controller"]))}
+        cfg, _ = compose_config([f"track.name={tr}", *base])
+        track = build_track(cfg)
+        stem = folder / "plots" / f"{sc}_{tr}"
+        out += [
+            plots.deviations(logs, Path(f"{stem}_deviations.png")),
+            plots.gg_diagram(logs, Ggv(cfg.vehicle.ggv), Path(f"{stem}_gg.png")),
+            plots.heatmap(logs, track, Path(f"{stem}_heatmap.png")),
+            plots.parameters(logs, track, cfg.controller.mpc.Ts, Path(f"{stem}_kappa_tu.png")),
+            plots.status(logs, Path(f"{stem}_status.png")),
+        ]
+        all_logs = {c: pd.concat([pd.read_parquet(folder / "jobs" / Job(c, sc, tr, int(s)).key / "log.parquet") for s in gc["seed"]])
+                    for c, gc in g.groupby("controller")}
+        out.append(plots.boxplots({f"{sc} / {tr}": all_logs}, Path(f"{stem}_boxplot.png")))
+    return out
+
+
+def evaluate(jobs: list[Job], base: list[str], command: str, folder: Path | None, executor: str, workers: int | None, address: str | None,
+             show: bool = True) -> tuple[Path, pd.DataFrame, pd.DataFrame]:
+    """Validate everything first, then run the jobs into ``folder`` (new unless resuming), then tables and plots."""
+    validate(jobs, base)
+    if folder is None:
+        cfg, node = compose_config(base)
+        folder = new_folder(command, jobs[0].track if len({j.track for j in jobs}) == 1 else "tracks", cfg.tag, runs_root(cfg))
+        write_provenance(folder, to_yaml(node), base, collect_meta({"seeds": sorted({j.seed for j in jobs})}, sys.argv))
+    execute(jobs, base, folder, executor, workers, address, show)
+    runs, summary = write_tables(folder)
+    draw(folder, runs, base)
+    return folder, runs, summary

@@ -1,0 +1,60 @@
+"""Where jobs run: a local process pool (default), Ray tasks, or Slurm through submitit.
+
+Each backend maps a picklable function over job arguments and yields results as they finish. Hydra's
+launchers do not run under the compose API, so these are thin wrappers over the engines themselves.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from asnmpc.errors import UserError
+
+EXECUTORS = ("local", "ray", "slurm")
+
+
+def _single_thread() -> None:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+
+
+def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", workers: int | None = None, address: str | None = None) -> Iterator:
+    """Yield ``fn(*a)`` for each ``a`` in ``args`` as the jobs finish."""
+    args = list(args)
+    if not args:
+        return
+    if executor == "local":
+        workers = workers or os.cpu_count() or 1
+        if workers == 1:
+            for a in args:
+                yield fn(*a)
+            return
+        with ProcessPoolExecutor(max_workers=workers, initializer=_single_thread) as pool:
+            futures = [pool.submit(fn, *a) for a in args]
+            for f in as_completed(futures):
+                yield f.result()
+    elif executor == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise UserError("--executor ray needs Ray: pip install 'asnmpc[ray]'") from None
+        ray.init(address=address, ignore_reinit_error=True, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+        remote = ray.remote(num_cpus=1)(fn)
+        pending = [remote.remote(*a) for a in args]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    elif executor == "slurm":
+        try:
+            import submitit
+        except ImportError:
+            raise UserError("--executor slurm needs submitit: pip install 'asnmpc[slurm]'") from None
+        ex = submitit.AutoExecutor(folder=os.environ.get("ASNMPC_SLURM_LOGS", "slurm-logs"))
+        ex.update_parameters(cpus_per_task=1, timeout_min=60)
+        jobs = [ex.submit(fn, *a) for a in args]
+        for j in jobs:
+            yield j.result()
+    else:
+        raise UserError(f"unknown executor '{executor}' (known: {', '.join(EXECUTORS)})")

@@ -1,0 +1,138 @@
+"""Evaluation jobs: one controller x scenario x track x seed, each in its own folder.
+
+For one seed every controller faces the same noise realisation and sigma schedule (the noise is
+seeded by the job's seed), so comparisons are paired. The static and the adaptive SNMPC run through
+the same environment as training; the NMPC runs the plain closed loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from asnmpc.atomic import write_atomic, write_text_atomic
+from asnmpc.errors import UserError
+from asnmpc.experiments.build import build_controller, build_noise, build_plant, build_track, sigma_listener
+from asnmpc.experiments.config import compose_config, to_yaml
+from asnmpc.experiments.rl_env import build_env
+from asnmpc.paths import CONF_DIR
+from asnmpc.rl.policy import LAYOUT, load_policy
+from asnmpc.sim.simulator import ClosedLoop
+
+AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
+SCENARIOS = ("nominal", "accurate", "inaccurate", "feasibility")
+# name -> (config overrides, shipped agent or None)
+CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
+    "nmpc": (["controller=nmpc"], None),
+    "ssnmpc": (["controller=snmpc", "adapt=none"], None),
+    "asnmpc": (["controller=snmpc"], "both"),
+    "asnmpc-kappa": (["controller=snmpc"], "kappa"),
+    "asnmpc-uph": (["controller=snmpc"], "uph"),
+}
+
+
+@dataclass(frozen=True)
+class Job:
+    controller: str
+    scenario: str
+    track: str
+    seed: int
+    policy: str | None = None  # a policy file for an adaptive controller
+
+    @property
+    def key(self) -> str:
+        return f"{self.controller}__{self.scenario}__{Path(self.track).stem}__s{self.seed}"
+
+
+def shipped_policy(mode: str) -> Path:
+    return AGENTS_DIR / mode / "policy.zip"
+
+
+def scenario_overrides(name: str) -> list[str]:
+    """Config overrides of a scenario file ``conf/scenario/NAME.yaml``."""
+    path = CONF_DIR / "scenario" / f"{name}.yaml"
+    if not path.is_file():
+        raise UserError(f"unknown scenario '{name}' (known: {', '.join(SCENARIOS)})")
+    sc = yaml.safe_load(path.read_text())
+    ov = [f"disturbance={sc['disturbance']}", f"controller.sigma_assumption={sc['sigma_assumption']}", f"rl.sigma_assumption={sc['sigma_assumption']}"]
+    if sc.get("sigma_w") is not None:
+        ov.append("controller.mpc.sigma_w=[" + ",".join(str(float(v)) for v in sc["sigma_w"]) + "]")
+    return ov
+
+
+def policy_for(job: Job) -> Path | None:
+    if job.controller not in CONTROLLERS:
+        raise UserError(f"unknown controller '{job.controller}' (known: {', '.join(CONTROLLERS)})")
+    if job.policy is not None:
+        return Path(job.policy)
+    agent = CONTROLLERS[job.controller][1]
+    return shipped_policy(agent) if agent else None
+
+
+def job_config(job: Job, base: list[str]):
+    """The composed config of a job: base overrides, the controller's, the scenario's, track and seed."""
+    policy = policy_for(job)
+    ov = [*CONTROLLERS[job.controller][0], *scenario_overrides(job.scenario), f"track.name={job.track}", f"seed={job.seed}", *base]
+    if policy is not None:
+        layout_file = policy.parent / LAYOUT
+        if not policy.is_file():
+            raise UserError(f"policy file {policy}: not found" + (" (no shipped agent yet: train one or pass --policy)" if job.policy is None else ""))
+        if not layout_file.is_file():
+            raise UserError(f"policy {policy}: no {LAYOUT} beside it")
+        mode = json.loads(layout_file.read_text())["action"]["mode"]
+        ov.append(f"adapt={mode}")
+    return compose_config(ov), policy
+
+
+def validate(jobs: list[Job], base: list[str]) -> None:
+    """Compose every distinct job config and check policy layouts, before anything runs."""
+    seen = set()
+    for job in jobs:
+        sig = (job.controller, job.scenario, job.track, job.policy)
+        if sig in seen:
+            continue
+        seen.add(sig)
+        (cfg, _), policy = job_config(job, base)
+        build_track(cfg)
+        if policy is not None:
+            load_policy(policy, build_env(_eval_cfg(cfg)).layout())
+
+
+def _eval_cfg(cfg):
+    """Evaluation runs a fixed duration from the configured start, never truncated early."""
+    rl = dataclasses.replace(cfg.rl, time_limit_s=cfg.sim.duration_s, truncate_on_infeasible=False, random_start=False, stop_at_lap=False)
+    return dataclasses.replace(cfg, rl=rl)
+
+
+def run_job(job: Job, base: list[str], folder: Path) -> dict:
+    """Run one job into ``folder`` (summary.json is written last: its presence marks a finished job)."""
+    (cfg, node), policy = job_config(job, base)
+    if job.controller == "nmpc":
+        controller = build_controller(cfg)
+        loop = ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller))
+        result = loop.run()
+    else:
+        cfg = _eval_cfg(cfg)
+        env = build_env(cfg)
+        model = load_policy(policy, env.layout()) if policy is not None else None
+        obs, _ = env.reset(seed=cfg.seed, options={"noise_seed": cfg.seed, "start_s": cfg.sim.start_s})
+        done = False
+        while not done:
+            action = model.predict(obs, deterministic=True)[0] if model is not None else 0  # adapt=none: one action
+            obs, _, term, trunc, _ = env.step(action)
+            done = term or trunc
+        result = env.loop.result()
+    folder.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(folder / "config.yaml", to_yaml(node))
+    write_atomic(folder / "log.parquet", lambda p: result.log.to_parquet(p, index=False))
+    summary = {"controller": job.controller, "scenario": job.scenario, "track": Path(job.track).stem, "seed": job.seed, **result.summary}
+    if "kappa" in result.log:
+        summary["kappa_mean"] = float(np.nanmean(result.log["kappa"]))
+        summary["n_u_mean"] = float(np.nanmean(result.log["n_u"]))
+    write_text_atomic(folder / "summary.json", json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,114 @@
+"""The paper's figures from job logs: deviations, gg-diagram, e_lat heat map, kappa/T_u along the
+track, solver status, and box plots of |e_lat|. Each is one PNG, written atomically."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from asnmpc.atomic import write_atomic  # noqa: E402
+from asnmpc.control.base import STATUSES  # noqa: E402
+from asnmpc.track.track import Track  # noqa: E402
+from asnmpc.vehicle.ggv import Ggv  # noqa: E402
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    write_atomic(path, lambda p: fig.savefig(p, format="png", dpi=110))
+    plt.close(fig)
+    return path
+
+
+def deviations(logs: dict[str, pd.DataFrame], path: Path) -> Path:
+    """Velocity and lateral deviation over time (paper Fig. 3)."""
+    fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for name, log in logs.items():
+        ax[0].plot(log["t"], log["e_v"], lw=0.8, label=name)
+        ax[1].plot(log["t"], log["e_lat"], lw=0.8, label=name)
+    ax[0].set_ylabel("e_v [m/s]")
+    ax[1].set_ylabel("e_lat [m]")
+    ax[1].set_xlabel("t [s]")
+    ax[0].legend()
+    return _save(fig, path)
+
+
+def gg_diagram(logs: dict[str, pd.DataFrame], ggv: Ggv, path: Path) -> Path:
+    """Longitudinal against lateral acceleration with the limit (paper Fig. 3)."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    for name, log in logs.items():
+        ax.scatter(log["v_lon"] * log["psi_dot"], log["a"], s=1, alpha=0.5, label=name)
+    phi = np.linspace(0, np.pi, 100)
+    p = ggv.p
+    for ax_lim, style in ((p.ax_max_high_mps2, "k-"), (p.ax_max_low_mps2, "k:")):
+        ax.plot(ggv.ay_max * np.cos(phi), ax_lim * np.sin(phi), style, lw=1)
+    for ax_lim, style in ((p.ax_min_high_mps2, "k-"), (p.ax_min_low_mps2, "k:")):
+        ax.plot(ggv.ay_max * np.cos(phi), -abs(ax_lim) * np.sin(phi), style, lw=1)
+    ax.set_xlabel("a_lat [m/s^2]")
+    ax.set_ylabel("a_lon [m/s^2]")
+    ax.set_aspect("equal")
+    ax.legend(markerscale=8)
+    return _save(fig, path)
+
+
+def heatmap(logs: dict[str, pd.DataFrame], track: Track, path: Path) -> Path:
+    """|e_lat| along the track (paper Fig. 5)."""
+    n = len(logs)
+    fig, axes = plt.subplots(1, n, figsize=(6 * n, 5), squeeze=False)
+    vmax = max(float(np.abs(log["e_lat"]).max()) for log in logs.values()) or 1.0
+    left, right = track.borders()
+    for ax, (name, log) in zip(axes[0], logs.items()):
+        for b in (left, right):
+            ax.plot(b[:, 0], b[:, 1], color="0.6", lw=0.5)
+        sc = ax.scatter(log["x_pos"], log["y_pos"], c=np.abs(log["e_lat"]), s=2, cmap="inferno", vmin=0, vmax=vmax)
+        ax.set_title(f"{name}: max |e_lat| {np.abs(log['e_lat']).max():.2f} m")
+        ax.set_aspect("equal")
+        fig.colorbar(sc, ax=ax, label="|e_lat| [m]")
+    return _save(fig, path)
+
+
+def parameters(logs: dict[str, pd.DataFrame], track: Track, Ts: float, path: Path) -> Path:
+    """kappa and T_u chosen along the track (paper Fig. 1)."""
+    adaptive = {k: v for k, v in logs.items() if "kappa" in v}
+    n = max(len(adaptive), 1)
+    fig, axes = plt.subplots(2, n, figsize=(6 * n, 9), squeeze=False)
+    for j, (name, log) in enumerate(adaptive.items()):
+        for i, (col, label, scale) in enumerate((("kappa", "kappa", 1.0), ("n_u", "T_u [s]", Ts))):
+            ax = axes[i][j]
+            ax.plot(track.x, track.y, color="0.7", lw=0.5)
+            sc = ax.scatter(log["x_pos"], log["y_pos"], c=log[col] * scale, s=2, cmap="viridis")
+            fig.colorbar(sc, ax=ax, label=label)
+            ax.set_title(f"{name}: {label}")
+            ax.set_aspect("equal")
+    return _save(fig, path)
+
+
+def status(logs: dict[str, pd.DataFrame], path: Path) -> Path:
+    """Solver status over time (paper Fig. 6)."""
+    fig, ax = plt.subplots(figsize=(10, 1 + 0.6 * len(logs)))
+    codes = {s: i for i, s in enumerate(STATUSES)}
+    for row, (name, log) in enumerate(logs.items()):
+        c = log["status"].map(codes).to_numpy()
+        bad = c != 0
+        ax.scatter(log["t"][~bad], np.full((~bad).sum(), row), s=2, color="tab:green", marker="|")
+        ax.scatter(log["t"][bad], np.full(bad.sum(), row), s=12, color="k", marker="|")
+    ax.set_yticks(range(len(logs)), list(logs))
+    ax.set_xlabel("t [s] (black: any status other than ok)")
+    return _save(fig, path)
+
+
+def boxplots(logs_by_group: dict[str, dict[str, pd.DataFrame]], path: Path) -> Path:
+    """Box plots of |e_lat| per controller, one panel per group (paper Figs. 4, 7, 8, 9)."""
+    n = len(logs_by_group)
+    fig, axes = plt.subplots(1, n, figsize=(4 * n + 1, 4), squeeze=False)
+    for ax, (group, logs) in zip(axes[0], logs_by_group.items()):
+        ax.boxplot([np.abs(l["e_lat"]) for l in logs.values()], showfliers=True, flierprops={"markersize": 1})
+        ax.set_xticks(range(1, len(logs) + 1), list(logs), rotation=20)
+        ax.set_title(group)
+        ax.set_ylabel("|e_lat| [m]")
+    return _save(fig, path)

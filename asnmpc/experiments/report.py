@@ -1,0 +1,99 @@
+"""``report.md`` of an ablation: our numbers beside the paper's claims, from ``runs.csv`` / ``summary.csv``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from asnmpc.experiments.tables import paired_bootstrap
+
+# (claim, paper value in %), as stated in the paper's Section V.
+PAPER = {
+    "gain_accurate_monteblanco": 18.73,
+    "degradation_nominal_to_accurate": 2.8,
+    "gain_inaccurate_monteblanco": 29.3,
+    "decline_accurate_to_inaccurate": 23.3,
+    "gain_kappa_only_accurate_monteblanco": 18.11,
+    "gain_accurate_modena": 31.0,
+    "gain_inaccurate_modena": 39.0,
+    "gain_accurate_lvms": 28.4,
+    "gain_inaccurate_lvms": 31.0,
+}
+
+
+def _max_e(runs: pd.DataFrame, controller: str, scenario: str, track: str) -> pd.Series:
+    g = runs[(runs.controller == controller) & (runs.scenario == scenario) & (runs.track == track)]
+    return g.set_index("seed")["max_abs_e_lat_m"]
+
+
+def _gain(runs, controller, scenario, track, reference="ssnmpc"):
+    a, b = _max_e(runs, reference, scenario, track), _max_e(runs, controller, scenario, track)
+    common = a.index.intersection(b.index)
+    if len(common) == 0:
+        return None
+    return paired_bootstrap(a[common].to_numpy(), b[common].to_numpy())
+
+
+def _change(runs, controller, track, from_sc, to_sc):
+    """Relative increase of mean max |e_lat| from one scenario to another (%), paired by seed."""
+    a, b = _max_e(runs, controller, from_sc, track), _max_e(runs, controller, to_sc, track)
+    common = a.index.intersection(b.index)
+    if len(common) == 0:
+        return None
+    g = paired_bootstrap(a[common].to_numpy(), b[common].to_numpy())
+    return (-g[0], -g[2], -g[1])
+
+
+def _fmt(x) -> str:
+    if x is None:
+        return "n/a (not run)"
+    v, lo, hi = x
+    ci = "" if np.isnan(lo) else f" [{lo:.1f}, {hi:.1f}]"
+    return f"{v:.1f} %{ci}"
+
+
+def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame) -> Path:
+    """Markdown with the claims table, infeasibility in the feasibility study and the plots."""
+    rows = [
+        ("aSNMPC vs sSNMPC, accurate, Monteblanco", PAPER["gain_accurate_monteblanco"], _gain(runs, "asnmpc", "accurate", "monteblanco")),
+        ("aSNMPC degradation nominal -> accurate, Monteblanco", PAPER["degradation_nominal_to_accurate"], _change(runs, "asnmpc", "monteblanco", "nominal", "accurate")),
+        ("aSNMPC vs sSNMPC, inaccurate, Monteblanco", PAPER["gain_inaccurate_monteblanco"], _gain(runs, "asnmpc", "inaccurate", "monteblanco")),
+        ("aSNMPC decline accurate -> inaccurate, Monteblanco", PAPER["decline_accurate_to_inaccurate"], _change(runs, "asnmpc", "monteblanco", "accurate", "inaccurate")),
+        ("kappa-only aSNMPC vs sSNMPC, accurate, Monteblanco", PAPER["gain_kappa_only_accurate_monteblanco"], _gain(runs, "asnmpc-kappa", "accurate", "monteblanco")),
+        ("T_u-only aSNMPC vs sSNMPC, accurate, Monteblanco", None, _gain(runs, "asnmpc-uph", "accurate", "monteblanco")),
+        ("aSNMPC vs sSNMPC, accurate, Modena", PAPER["gain_accurate_modena"], _gain(runs, "asnmpc", "accurate", "modena")),
+        ("aSNMPC vs sSNMPC, inaccurate, Modena", PAPER["gain_inaccurate_modena"], _gain(runs, "asnmpc", "inaccurate", "modena")),
+        ("aSNMPC vs sSNMPC, accurate, LVMS", PAPER["gain_accurate_lvms"], _gain(runs, "asnmpc", "accurate", "lvms")),
+        ("aSNMPC vs sSNMPC, inaccurate, LVMS", PAPER["gain_inaccurate_lvms"], _gain(runs, "asnmpc", "inaccurate", "lvms")),
+    ]
+    lines = [
+        "# Ablation report",
+        "",
+        f"{runs['seed'].nunique()} seed(s) per job; gains are in the mean over seeds of the max lateral deviation, positive = smaller than the",
+        "reference, with a paired bootstrap 95 % interval over seeds. Changes between scenarios are increases (%).",
+        "",
+        "| claim | paper | ours |",
+        "| --- | --- | --- |",
+    ]
+    for claim, paper, ours in rows:
+        lines.append(f"| {claim} | {'' if paper is None else f'{paper} %'} | {_fmt(ours)} |")
+    feas = summary[summary.scenario == "feasibility"]
+    if len(feas):
+        lines += ["", "## Feasibility study (larger noise): infeasible calls per run", "", "| controller | track | infeasible calls (mean) | laps completed |", "| --- | --- | --- | --- |"]
+        for _, r in feas.iterrows():
+            lines.append(f"| {r.controller} | {r.track} | {r.infeasible_calls:.1f} | {r.laps_completed}/{r.seeds} |")
+    stops = runs[runs.stop_reason != "duration"]
+    if len(stops):
+        lines += ["", "## Runs that stopped early", "", "| controller | scenario | track | seed | reason | at t [s] |", "| --- | --- | --- | --- | --- | --- |"]
+        for _, r in stops.iterrows():
+            lines.append(f"| {r.controller} | {r.scenario} | {r.track} | {r.seed} | {r.stop_reason} | {r.duration_s:.1f} |")
+    lines += ["", "## Figures", ""]
+    for png in sorted((folder / "plots").glob("*_boxplot.png")):
+        lines.append(f"![{png.stem}](plots/{png.name})")
+    path = folder / "report.md"
+    from asnmpc.atomic import write_text_atomic
+
+    write_text_atomic(path, "\n".join(lines) + "\n")
+    return path

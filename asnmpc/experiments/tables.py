@@ -1,0 +1,74 @@
+"""Result tables from job folders: per-run rows, aggregates with confidence intervals, paired gains."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from asnmpc.sim.metrics import SUMMARY_KEYS
+
+KEYS = ["controller", "scenario", "track", "seed"]
+METRICS = [k for k in SUMMARY_KEYS if k not in ("stop_reason", "lap_completed", "lap_time_s")]
+
+
+def collect_runs(jobs_dir: Path) -> pd.DataFrame:
+    """One row per finished job: controller, scenario, track, seed, then the summary keys."""
+    rows = [json.loads(p.read_text()) for p in sorted(Path(jobs_dir).glob("*/summary.json"))]
+    if not rows:
+        return pd.DataFrame(columns=[*KEYS, *SUMMARY_KEYS])
+    df = pd.DataFrame(rows)
+    extra = [c for c in df.columns if c not in KEYS and c not in SUMMARY_KEYS]
+    return df[[*KEYS, *SUMMARY_KEYS, *extra]].sort_values(KEYS).reset_index(drop=True)
+
+
+def mean_ci(x: np.ndarray) -> tuple[float, float]:
+    """Mean and the half-width of a t-based 95 % confidence interval (nan for one value)."""
+    from scipy import stats
+
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return float("nan"), float("nan")
+    if len(x) == 1:
+        return float(x[0]), float("nan")
+    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)))
+
+
+def paired_bootstrap(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: int = 0) -> tuple[float, float, float]:
+    """Improvement of ``other`` over ``base`` in % of the mean (positive = smaller), with a paired
+    bootstrap 95 % interval over seeds."""
+    base, other = np.asarray(base, float), np.asarray(other, float)
+    gain = 100.0 * (base.mean() - other.mean()) / base.mean()
+    if len(base) < 2:
+        return float(gain), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(base), size=(n, len(base)))
+    b, o = base[idx].mean(axis=1), other[idx].mean(axis=1)
+    boot = 100.0 * (b - o) / b
+    return float(gain), float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
+
+
+def summarize(runs: pd.DataFrame, reference: str = "ssnmpc") -> pd.DataFrame:
+    """Aggregate per (controller, scenario, track): mean and CI of each metric, completed laps, stops,
+    and the paired improvement in max |e_lat| over ``reference`` (seeds both have)."""
+    out = []
+    for (c, sc, tr), g in runs.groupby(["controller", "scenario", "track"], sort=True):
+        row = {"controller": c, "scenario": sc, "track": tr, "seeds": len(g)}
+        for m in METRICS:
+            mean, ci = mean_ci(g[m].to_numpy(dtype=float))
+            row[m] = mean
+            row[f"{m}_ci95"] = ci
+        row["laps_completed"] = int(g["lap_completed"].sum())
+        row["early_stops"] = ";".join(sorted(set(g.loc[g["stop_reason"] != "duration", "stop_reason"]))) or ""
+        ref = runs[(runs.controller == reference) & (runs.scenario == sc) & (runs.track == tr)]
+        paired = g.merge(ref[["seed", "max_abs_e_lat_m"]], on="seed", suffixes=("", "_ref"))
+        if len(paired) and c != reference:
+            gain, lo, hi = paired_bootstrap(paired["max_abs_e_lat_m_ref"].to_numpy(), paired["max_abs_e_lat_m"].to_numpy())
+            row.update({"improvement_max_e_lat_pct": gain, "improvement_ci_lo": lo, "improvement_ci_hi": hi})
+        else:
+            row.update({"improvement_max_e_lat_pct": np.nan, "improvement_ci_lo": np.nan, "improvement_ci_hi": np.nan})
+        out.append(row)
+    return pd.DataFrame(out)

@@ -1,0 +1,5 @@
+# No noise.
+name: nominal
+disturbance: none
+sigma_assumption: accurate
+sigma_w: null

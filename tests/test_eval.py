@@ -1,0 +1,131 @@
+"""Evaluation and ablation: metrics, paired noise, resume, the quick ablate, plots and errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from asnmpc.experiments.tables import paired_bootstrap, summarize
+from asnmpc.sim.metrics import summarize as run_summary
+
+FAST = ["sim.duration_s=4"]
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "asnmpc.cli", *args], capture_output=True, text=True, timeout=900, cwd=cwd)
+
+
+def test_metrics_on_a_synthetic_log():
+    t = np.arange(1000) * 0.02
+    e_lat = np.sin(2 * np.pi * t / 4.0)  # whole periods
+    log = pd.DataFrame({"t": t, "e_lat": e_lat, "e_v": -0.5 * np.ones(1000), "h": np.where(np.arange(1000) % 100 == 0, 1.5, 0.5),
+                        "solve_ms": np.linspace(1, 2, 1000), "status": ["ok"] * 990 + ["infeasible"] * 6 + ["nan"] * 4})
+    s = run_summary(log, "duration", 19.0, 0.02)
+    assert s["max_abs_e_lat_m"] == pytest.approx(1.0, abs=1e-4)
+    assert s["rms_e_lat_m"] == pytest.approx(1 / np.sqrt(2), rel=1e-3)
+    # |sin| of a uniform phase: P(|sin| <= y) = 2 arcsin(y) / pi, so the 95th percentile is sin(0.95 pi / 2).
+    assert s["p95_abs_e_lat_m"] == pytest.approx(np.sin(0.95 * np.pi / 2), rel=2e-3)
+    assert s["max_abs_e_v_mps"] == 0.5
+    assert s["infeasible_calls"] == 10 and s["calls_infeasible"] == 6 and s["calls_nan"] == 4
+    assert s["constraint_violations"] == 10
+    assert s["solve_ms_mean"] == pytest.approx(1.5)
+    assert s["lap_completed"] and s["lap_time_s"] == 19.0
+
+
+def test_paired_bootstrap_and_summary_gain():
+    base = np.array([1.0, 2.0, 3.0, 4.0])
+    gain, lo, hi = paired_bootstrap(base, 0.8 * base)
+    assert gain == pytest.approx(20.0) and lo == pytest.approx(20.0) and hi == pytest.approx(20.0)
+    runs = pd.DataFrame([
+        {"controller": c, "scenario": "accurate", "track": "x", "seed": s, "max_abs_e_lat_m": v, "rms_e_lat_m": 0.1, "p95_abs_e_lat_m": 0.1,
+         "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": 0, "solve_ms_mean": 1.0, "solve_ms_p99": 2.0,
+         "lap_completed": True, "lap_time_s": 100.0, "stop_reason": "duration"}
+        for c, f in (("ssnmpc", 1.0), ("asnmpc", 0.5)) for s, v in enumerate(np.array([1.0, 2.0]) * f)])
+    sm = summarize(runs).set_index("controller")
+    assert sm.loc["asnmpc", "improvement_max_e_lat_pct"] == pytest.approx(50.0)
+    assert np.isnan(sm.loc["ssnmpc", "improvement_max_e_lat_pct"])
+
+
+@pytest.fixture(scope="module")
+def eval_folder(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    r = run_cli("eval", "--track", "oval", "--controller", "nmpc", "--controller", "ssnmpc", "--seeds", "2", "--workers", "2", *FAST, f"paths.runs_dir={root}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (root / "eval").iterdir()
+    return folder, r.stdout
+
+
+def test_eval_writes_tables_logs_and_plots(eval_folder):
+    folder, stdout = eval_folder
+    runs = pd.read_csv(folder / "runs.csv")
+    assert list(runs.columns[:4]) == ["controller", "scenario", "track", "seed"]
+    assert len(runs) == 4 and set(runs.controller) == {"nmpc", "ssnmpc"}
+    summary = pd.read_csv(folder / "summary.csv")
+    assert "improvement_max_e_lat_pct" in summary.columns
+    pngs = sorted((folder / "plots").glob("*.png"))
+    assert {p.name.split("oval_")[1] for p in pngs} == {"deviations.png", "gg.png", "heatmap.png", "kappa_tu.png", "status.png", "boxplot.png"}
+    assert all(p.stat().st_size > 5000 for p in pngs)
+    assert "improvement" in stdout and "nmpc" in stdout
+
+
+def test_every_controller_faces_the_same_noise(eval_folder):
+    folder, _ = eval_folder
+    logs = {c: pd.read_parquet(folder / "jobs" / f"{c}__accurate__oval__s1" / "log.parquet") for c in ("nmpc", "ssnmpc")}
+    noise = {c: (l["meas_v_lat"] - l["v_lat"]).to_numpy() for c, l in logs.items()}
+    assert np.allclose(noise["nmpc"], noise["ssnmpc"], atol=1e-12)
+    other = pd.read_parquet(folder / "jobs" / "nmpc__accurate__oval__s0" / "log.parquet")
+    assert not np.allclose(noise["nmpc"], (other["meas_v_lat"] - other["v_lat"]).to_numpy())
+
+
+def test_resume_skips_finished_jobs(eval_folder):
+    folder, _ = eval_folder
+    before = pd.read_csv(folder / "runs.csv")
+    keep = folder / "jobs" / "nmpc__accurate__oval__s0" / "summary.json"
+    redo = folder / "jobs" / "ssnmpc__accurate__oval__s1" / "summary.json"
+    mtime = keep.stat().st_mtime_ns
+    redo.unlink()
+    r = run_cli("eval", "--track", "oval", "--controller", "nmpc", "--controller", "ssnmpc", "--seeds", "2", "--workers", "1", "--resume", str(folder), *FAST)
+    assert r.returncode == 0, r.stderr
+    assert keep.stat().st_mtime_ns == mtime and redo.is_file()
+    after = pd.read_csv(folder / "runs.csv")
+    pd.testing.assert_frame_equal(before.drop(columns=["solve_ms_mean", "solve_ms_p99"]), after.drop(columns=["solve_ms_mean", "solve_ms_p99"]))
+
+
+def test_quick_ablate_end_to_end(tmp_path):
+    r = run_cli("ablate", "--quick", "--controller", "nmpc", "--controller", "ssnmpc", "sim.duration_s=3", f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "ablate").iterdir()
+    runs = pd.read_csv(folder / "runs.csv")
+    assert set(runs.track) == {"monteblanco", "modena"} and set(runs.scenario) == {"nominal", "accurate", "feasibility"}
+    report = (folder / "report.md").read_text()
+    assert "18.73 %" in report and "Feasibility study" in report and "boxplot" in report
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--track", "nowhere"], "unknown track 'nowhere'"),
+        (["--scenario", "stormy"], "unknown scenario 'stormy'"),
+        (["--controller", "pid"], "unknown controller 'pid'"),
+        (["--seeds", "0"], "--seeds"),
+        (["--controller", "asnmpc", "--policy", "/nonexistent/policy.zip"], "not found"),
+    ],
+)
+def test_eval_errors_are_one_line(tmp_path, args, needle):
+    r = run_cli("eval", *args, *FAST, f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 2, r.stdout
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+    assert not (tmp_path / "eval").exists()
+
+
+def test_mismatched_policy_is_one_line(tmp_path):
+    (tmp_path / "p").mkdir()
+    (tmp_path / "p" / "policy.zip").write_bytes(b"not a zip")
+    (tmp_path / "p" / "layout.json").write_text(json.dumps({"action": {"mode": "kappa", "nvec": [21]}, "observation": [], "n_p": 38, "ref_stride": 2}))
+    r = run_cli("eval", "--controller", "asnmpc", "--policy", str(tmp_path / "p" / "policy.zip"), *FAST, f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 2
+    assert "layout mismatch" in r.stderr and "Traceback" not in r.stderr
