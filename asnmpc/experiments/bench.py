@@ -74,9 +74,9 @@ def rl_row(cfg: AppConfig, workers: int, steps: int) -> dict:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from asnmpc.experiments.rl_env import build_env
-    from asnmpc.rl.train import _worker
+    from asnmpc.rl.train import worker
 
-    factories = [_worker(functools.partial(build_env, cfg)) for _ in range(workers)]
+    factories = [worker(functools.partial(build_env, cfg)) for _ in range(workers)]
     vec = SubprocVecEnv(factories, start_method="fork") if workers > 1 else DummyVecEnv(factories)
     try:
         vec.seed(cfg.seed)

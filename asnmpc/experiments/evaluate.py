@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-from datetime import datetime, timezone
 from pathlib import Path
 
 import pandas as pd
@@ -16,7 +15,7 @@ from asnmpc.experiments.build import build_track, runs_root
 from asnmpc.experiments.config import compose_config, to_yaml
 from asnmpc.experiments.executor import run_all
 from asnmpc.experiments.jobs import Job, run_job, validate
-from asnmpc.experiments.rundir import collect_meta, write_provenance
+from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.experiments.tables import collect_runs, summarize
 from asnmpc.vehicle.ggv import Ggv
 
@@ -31,17 +30,6 @@ def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds:
 def _run(job: Job, base: list[str], folder: str) -> str:
     run_job(job, base, Path(folder))
     return job.key
-
-
-def new_folder(command: str, track: str, tag: str, root: Path) -> Path:
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    base = root / command / "_".join(x for x in (stamp, Path(track).stem, tag) if x)
-    folder, i = base, 1
-    while folder.exists():
-        i += 1
-        folder = base.with_name(f"{base.name}-{i}")
-    folder.mkdir(parents=True)
-    return folder
 
 
 def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, workers: int | None, address: str | None, show: bool = True) -> None:
@@ -92,7 +80,8 @@ def evaluate(jobs: list[Job], base: list[str], command: str, folder: Path | None
     validate(jobs, base)
     if folder is None:
         cfg, node = compose_config(base)
-        folder = new_folder(command, jobs[0].track if len({j.track for j in jobs}) == 1 else "tracks", cfg.tag, runs_root(cfg))
+        track = Path(jobs[0].track).stem if len({j.track for j in jobs}) == 1 else "tracks"
+        folder = persistent_run_folder(runs_root(cfg), command, track, cfg.tag)
         write_provenance(folder, to_yaml(node), base, collect_meta({"seeds": sorted({j.seed for j in jobs})}, sys.argv))
     execute(jobs, base, folder, executor, workers, address, show)
     runs, summary = write_tables(folder)

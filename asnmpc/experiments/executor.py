@@ -11,13 +11,9 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from asnmpc.errors import UserError
+from asnmpc.threads import single_thread
 
 EXECUTORS = ("local", "ray", "slurm")
-
-
-def _single_thread() -> None:
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
 
 
 def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", workers: int | None = None, address: str | None = None) -> Iterator:
@@ -31,7 +27,7 @@ def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", worker
             for a in args:
                 yield fn(*a)
             return
-        with ProcessPoolExecutor(max_workers=workers, initializer=_single_thread) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=single_thread) as pool:
             futures = [pool.submit(fn, *a) for a in args]
             for f in as_completed(futures):
                 yield f.result()

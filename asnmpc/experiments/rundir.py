@@ -78,19 +78,31 @@ class RunFolder:
     final: Path
 
 
-@contextmanager
-def run_folder(runs_root: Path, command: str, track: str, tag: str = "") -> Iterator[RunFolder]:
-    """Yield a fresh folder to write into; on success it is renamed to its final name, on error removed."""
+def _unique_path(runs_root: Path, command: str, *parts: str) -> Path:
+    """``runs_root/command/<UTC timestamp>_<parts>`` that does not exist yet (a -2, -3 ... suffix if needed)."""
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    name = "_".join(x for x in (stamp, _slug(Path(track).stem), _slug(tag)) if x)
+    name = "_".join(x for x in (stamp, *(_slug(p) for p in parts)) if x)
     parent = Path(runs_root) / command
     parent.mkdir(parents=True, exist_ok=True)
-    final = parent / name
-    i = 1
+    final, i = parent / name, 1
     while final.exists():
         i += 1
         final = parent / f"{name}-{i}"
-    tmp = parent / f".{final.name}.partial"
+    return final
+
+
+def persistent_run_folder(runs_root: Path, command: str, *parts: str) -> Path:
+    """A run folder created at once, for work that must survive interruption (training, eval, ablate)."""
+    folder = _unique_path(runs_root, command, *parts)
+    folder.mkdir()
+    return folder
+
+
+@contextmanager
+def run_folder(runs_root: Path, command: str, track: str, tag: str = "") -> Iterator[RunFolder]:
+    """Yield a fresh folder to write into; on success it is renamed to its final name, on error removed."""
+    final = _unique_path(runs_root, command, Path(track).stem, tag)
+    tmp = final.parent / f".{final.name}.partial"
     tmp.mkdir()
     try:
         yield RunFolder(path=tmp, final=final)

@@ -6,7 +6,6 @@ import dataclasses
 import functools
 import json
 import sys
-from datetime import datetime, timezone
 from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
@@ -14,7 +13,7 @@ from asnmpc.errors import UserError
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.experiments.rl_env import build_env
-from asnmpc.experiments.rundir import collect_meta, write_provenance
+from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import write_layout
 from asnmpc.rl.train import train
 
@@ -26,18 +25,6 @@ def ppo_kwargs(cfg: AppConfig) -> dict:
         "gamma": p.gamma, "gae_lambda": p.gae_lambda, "clip_range": p.clip_range, "ent_coef": p.ent_coef,
         "policy_kwargs": {"net_arch": list(p.net_arch)},
     }
-
-
-def new_train_folder(cfg: AppConfig) -> Path:
-    """``runs/train/<UTC>_<track>_<adapt>``: created at once (a training must survive interruption)."""
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    base = runs_root(cfg) / "train" / "_".join(x for x in (stamp, Path(cfg.track.name).stem, cfg.adapt.mode, cfg.tag) if x)
-    folder, i = base, 1
-    while folder.exists():
-        i += 1
-        folder = base.with_name(f"{base.name}-{i}")
-    folder.mkdir(parents=True)
-    return folder
 
 
 def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume: Path | None = None, show: bool = True,
@@ -60,7 +47,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume
         if n_envs < 1:
             raise UserError(f"--n-envs: expected >= 1, got {n_envs}")
         probe = build_env(cfg)  # fail on bad input before a folder exists; also gives the layout
-        folder = new_train_folder(cfg)
+        folder = persistent_run_folder(runs_root(cfg), "train", Path(cfg.track.name).stem, cfg.adapt.mode, cfg.tag)
         write_provenance(folder, to_yaml(node), overrides, collect_meta({"seed": cfg.seed, "eval_seed": 12345}, sys.argv))
         write_layout(folder, probe.layout())
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))

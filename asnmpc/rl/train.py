@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -23,16 +22,9 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
 from asnmpc.atomic import write_atomic, write_text_atomic
+from asnmpc.threads import single_thread
 
 EnvFactory = Callable[[], object]
-
-
-def _single_thread() -> None:
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
-    import torch
-
-    torch.set_num_threads(1)
 
 
 def save_model_atomic(model: PPO, path: Path) -> None:
@@ -131,7 +123,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``policy.zip`` at the end."""
     folder = Path(folder)
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
-    factories = [_worker(make_env) for _ in range(n_envs)]
+    factories = [worker(make_env) for _ in range(n_envs)]
     vec = SubprocVecEnv(factories, start_method="fork") if n_envs > 1 else DummyVecEnv(factories)
     vec = VecMonitor(vec, str(folder / "monitor"))
     vec.seed(seed)
@@ -154,9 +146,10 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     return model
 
 
-def _worker(make_env: EnvFactory) -> Callable[[], object]:
+def worker(make_env: EnvFactory) -> Callable[[], object]:
+    """The factory a vectorised-env worker calls: one solver thread, then the environment."""
     def build():
-        _single_thread()
+        single_thread()
         return make_env()
 
     return build

@@ -16,7 +16,7 @@ from asnmpc.track.projection import Projector
 from asnmpc.track.reference import Planner
 from asnmpc.track.track import Track, interp_periodic
 from asnmpc.vehicle.ggv import Ggv
-from asnmpc.vehicle.model import INPUT_NAMES, NX, STATE_NAMES, step_function
+from asnmpc.vehicle.model import INPUT_NAMES, STATE_NAMES, step_function
 from asnmpc.vehicle.params import VehicleParams
 
 
