@@ -164,6 +164,7 @@ def ablate(
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address."),
     resume: Optional[Path] = typer.Option(None, help="Finish an interrupted ablate folder (skips finished jobs, same tables)."),
+    study: str = typer.Option("paper", help="paper, or static-grid: first find the best static (kappa, N_u) on monteblanco."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """The paper's study: controllers x {nominal, accurate, inaccurate} x {monteblanco, modena, lvms} x seeds,
@@ -171,11 +172,21 @@ def ablate(
     from asnmpc.experiments.evaluate import evaluate, plan
     from asnmpc.experiments.report import write_report
 
+    from asnmpc.experiments.static_grid import best_static, grid_controllers
+
+    if study not in ("paper", "static-grid"):
+        raise UserError(f"--study: expected paper or static-grid, got '{study}'")
     controllers = list(controller or ["ssnmpc", "asnmpc", "asnmpc-kappa", "asnmpc-uph"])
     tracks = ["monteblanco", "modena"] if quick else ["monteblanco", "modena", "lvms"]
     scenarios = ["nominal", "accurate"] if quick else ["nominal", "accurate", "inaccurate"]
     n_seeds = 1 if quick else seeds
     base = (["sim.duration_s=20"] if quick else []) + list(overrides or [])
+    if study == "static-grid":
+        grid = grid_controllers(quick)
+        folder, runs, _ = evaluate(plan(grid, ["accurate"], ["monteblanco"], n_seeds, None), base, "ablate-grid", None, executor, workers, address)
+        tuned = best_static(runs)
+        console.print(f"best static pair on monteblanco (accurate): {tuned} (grid in {folder})")
+        controllers.append(tuned)
     jobs = plan(controllers, scenarios, tracks, n_seeds, None) + plan(controllers, ["feasibility"], ["monteblanco"], n_seeds, None)
     folder, runs, summary = evaluate(jobs, base, "ablate", resume, executor, workers, address)
     report = write_report(folder, runs, summary)

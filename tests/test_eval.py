@@ -129,3 +129,19 @@ def test_mismatched_policy_is_one_line(tmp_path):
     r = run_cli("eval", "--controller", "asnmpc", "--policy", str(tmp_path / "p" / "policy.zip"), *FAST, f"paths.runs_dir={tmp_path}")
     assert r.returncode == 2
     assert "layout mismatch" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_static_grid_study_adds_the_tuned_pair(tmp_path):
+    r = run_cli("ablate", "--quick", "--study", "static-grid", "--controller", "ssnmpc", "sim.duration_s=2", f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (grid,) = (tmp_path / "ablate-grid").iterdir()
+    grid_runs = pd.read_csv(grid / "runs.csv")
+    assert set(grid_runs.controller) == {"ssnmpc-k0-n5", "ssnmpc-k0-n25", "ssnmpc-k1-n5", "ssnmpc-k1-n25"}
+    best = grid_runs.sort_values("max_abs_e_lat_m").iloc[0]
+    (folder,) = (tmp_path / "ablate").iterdir()
+    runs = pd.read_csv(folder / "runs.csv")
+    tuned = sorted(set(runs.controller) - {"ssnmpc"})
+    assert len(tuned) == 1 and tuned[0] in set(grid_runs.controller)
+    assert "best static pair" in r.stdout
+    if (grid_runs.stop_reason == "duration").all() and (grid_runs.infeasible_calls == 0).all():
+        assert tuned[0] == best.controller

@@ -65,19 +65,38 @@ def scenario_overrides(name: str) -> list[str]:
     return ov
 
 
+def static_name(kappa: float, n_u: int) -> str:
+    """A static SNMPC with its own kappa and N_u, e.g. ``ssnmpc-k0.2-n10``."""
+    return f"ssnmpc-k{kappa:g}-n{n_u}"
+
+
+def controller_overrides(name: str) -> list[str]:
+    """Config overrides of a controller name, including the parametric ``ssnmpc-k<kappa>-n<n_u>``."""
+    if name in CONTROLLERS:
+        return list(CONTROLLERS[name][0])
+    parts = name.split("-")
+    if len(parts) == 3 and parts[0] == "ssnmpc" and parts[1][:1] == "k" and parts[2][:1] == "n":
+        try:
+            kappa, n_u = float(parts[1][1:]), int(parts[2][1:])
+        except ValueError:
+            pass
+        else:
+            return ["controller=snmpc", "adapt=none", f"adapt.kappa_default={kappa}", f"adapt.n_u_default={n_u}"]
+    raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, or ssnmpc-k<kappa>-n<n_u>)")
+
+
 def policy_for(job: Job) -> Path | None:
-    if job.controller not in CONTROLLERS:
-        raise UserError(f"unknown controller '{job.controller}' (known: {', '.join(CONTROLLERS)})")
+    controller_overrides(job.controller)
     if job.policy is not None:
         return Path(job.policy)
-    agent = CONTROLLERS[job.controller][1]
+    agent = CONTROLLERS.get(job.controller, ([], None))[1]
     return shipped_policy(agent) if agent else None
 
 
 def job_config(job: Job, base: list[str]):
     """The composed config of a job: base overrides, the controller's, the scenario's, track and seed."""
     policy = policy_for(job)
-    ov = [*CONTROLLERS[job.controller][0], *scenario_overrides(job.scenario), f"track.name={job.track}", f"seed={job.seed}", *base]
+    ov = [*controller_overrides(job.controller), *scenario_overrides(job.scenario), f"track.name={job.track}", f"seed={job.seed}", *base]
     if policy is not None:
         layout_file = policy.parent / LAYOUT
         if not policy.is_file():

@@ -1,0 +1,30 @@
+"""The static grid study: the best fixed (kappa, N_u) on the training track, to compare the agent with
+a tuned static SNMPC, not only the default one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from asnmpc.experiments.jobs import static_name
+
+KAPPAS = [round(0.2 * i, 1) for i in range(11)]  # 0, 0.2, ..., 2.0
+N_US = [5, 10, 15, 20, 25, 30, 35, 38]
+
+
+def grid_controllers(quick: bool = False) -> list[str]:
+    kappas, n_us = ([0.0, 1.0], [5, 25]) if quick else (KAPPAS, N_US)
+    return [static_name(k, n) for k in kappas for n in n_us]
+
+
+def best_static(runs: pd.DataFrame) -> str:
+    """The grid point with the smallest mean max |e_lat| among those with the fewest early stops and
+    infeasible calls (a tuned controller must also be feasible)."""
+    g = runs.groupby("controller").agg(
+        stops=("stop_reason", lambda s: int((s != "duration").sum())),
+        infeasible=("infeasible_calls", "mean"),
+        e_lat=("max_abs_e_lat_m", "mean"),
+    )
+    g = g[g.stops == g.stops.min()]
+    g = g[g.infeasible <= np.nanmin(g.infeasible) + 1e-9] if len(g) > 1 else g
+    return str(g.e_lat.idxmin())
