@@ -145,3 +145,11 @@ def test_static_grid_study_adds_the_tuned_pair(tmp_path):
     assert "best static pair" in r.stdout
     if (grid_runs.stop_reason == "duration").all() and (grid_runs.infeasible_calls == 0).all():
         assert tuned[0] == best.controller
+
+
+def test_executor_local_pool_and_ray_when_installed():
+    from asnmpc.experiments.executor import run_all
+
+    assert sorted(run_all(pow, [(2, 3), (3, 2), (4, 2)], "local", workers=2)) == [8, 9, 16]
+    pytest.importorskip("ray")
+    assert sorted(run_all(pow, [(2, 3), (3, 2)], "ray")) == [8, 9]

@@ -139,7 +139,7 @@ def test_short_training_writes_a_loadable_policy_and_resume_continues(tmp_path):
     r = _train(tmp_path, "--steps", "16", *TINY, f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
     (folder,) = (tmp_path / "train").iterdir()
-    for f in ("policy.zip", "best.zip", "layout.json", "config.yaml", "meta.json", "checkpoints/last.zip", "eval.csv", "logs/progress.csv"):
+    for f in ("policy.zip", "best.zip", "layout.json", "config.yaml", "meta.json", "checkpoints/last.zip", "eval.csv", "logs/progress.csv", "learning_curve.png"):
         assert (folder / f).is_file(), f
     assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 16
     r = _train(tmp_path, "--resume", str(folder), "--steps", "32")

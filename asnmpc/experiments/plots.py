@@ -112,3 +112,23 @@ def boxplots(logs_by_group: dict[str, dict[str, pd.DataFrame]], path: Path) -> P
         ax.set_title(group)
         ax.set_ylabel("|e_lat| [m]")
     return _save(fig, path)
+
+
+def learning_curve(folder: Path, path: Path) -> Path:
+    """Episode rewards (rolling mean) and the fixed-seed evaluation return over training steps."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    monitor = folder / "monitor.monitor.csv"
+    if monitor.is_file():
+        m = pd.read_csv(monitor, skiprows=1)
+        if len(m):
+            steps = m["l"].cumsum()
+            ax.plot(steps, m["r"], ".", ms=2, alpha=0.3, color="tab:blue", label="episode return")
+            ax.plot(steps, m["r"].rolling(50, min_periods=1).mean(), color="tab:blue", label="rolling mean (50 episodes)")
+    ev = folder / "eval.csv"
+    if ev.is_file():
+        e = pd.read_csv(ev)
+        ax.plot(e["num_timesteps"], e["eval_return"], "o-", color="tab:red", label="fixed-seed evaluation")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("return")
+    ax.legend()
+    return _save(fig, path)

@@ -12,6 +12,7 @@ from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
+from asnmpc.experiments.plots import learning_curve
 from asnmpc.experiments.rl_env import build_env
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import write_layout
@@ -53,6 +54,9 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
     n_envs = json.loads((folder / "train.json").read_text())["n_envs"] if resume is not None else n_envs
     make_env = functools.partial(build_env, dataclasses.replace(cfg))
-    train(folder, make_env, n_envs, cfg.ppo.total_steps, ppo_kwargs(cfg), cfg.seed, cfg.ppo.checkpoint_every, cfg.ppo.eval_every,
-          resume=resume is not None, show=show)
+    try:
+        train(folder, make_env, n_envs, cfg.ppo.total_steps, ppo_kwargs(cfg), cfg.seed, cfg.ppo.checkpoint_every, cfg.ppo.eval_every,
+              resume=resume is not None, show=show)
+    finally:
+        learning_curve(folder, folder / "learning_curve.png")
     return folder
