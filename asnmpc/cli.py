@@ -12,6 +12,7 @@ from rich.console import Console
 from rich.table import Table
 
 from asnmpc.errors import UserError
+from asnmpc.threads import pin_blas_env
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Adaptive stochastic NMPC experiment runner.")
 tracks_app = typer.Typer(no_args_is_help=True, help="List, show, plot and import tracks.")
@@ -258,6 +259,7 @@ def bench(
 
 def main() -> None:
     """Entry point: a user's mistake is one line on stderr and exit code 2."""
+    pin_blas_env()  # before numpy is imported by any command
     try:
         app()
     except UserError as e:

@@ -170,3 +170,15 @@ def test_layout_mismatch_is_a_clear_error(tmp_path):
         check_layout(tmp_path / "policy.zip", layout)
     with pytest.raises(UserError, match="not found"):
         check_layout(tmp_path / "missing.zip", layout)
+
+
+def test_shipped_agent_matches_the_environment_layout():
+    from asnmpc.experiments.jobs import shipped_policy
+    from asnmpc.rl.policy import load_policy
+
+    cfg, _ = compose_config(rl_overrides([]))
+    env = build_env(cfg)
+    model = load_policy(shipped_policy("both"), env.layout())
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)
