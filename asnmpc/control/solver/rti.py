@@ -182,6 +182,14 @@ class StructuredRti:
         return 0.5 * float(np.sum(res**2) + np.sum(self._wu * U_flat**2)) + float(s.slack_l1 * viol.sum() + 0.5 * s.slack_l2 * np.sum(viol**2))
 
     # ----------------------------------------------------------------- evaluation
+    def _call(self, fn: FastCall, x0: np.ndarray, U_flat: np.ndarray, n_u: int, sigma: np.ndarray) -> None:
+        """Evaluate a generated trajectory function (inputs x0, sigma, U, n_u) into its bound outputs."""
+        fn.args[0][:] = x0
+        fn.args[1][:] = sigma if self.stochastic else 0.0
+        fn.args[2][:] = U_flat
+        fn.args[3][0] = n_u
+        fn()
+
     def linearize(self, x0: np.ndarray, U_flat: np.ndarray, kappa: float, n_u: int, sigma: np.ndarray) -> None:
         """Trajectories at ``U_flat`` (controls stacked node by node) and their sensitivities.
 
@@ -189,12 +197,7 @@ class StructuredRti:
         nodes 1..N, ``dg`` (N, 2N) and ``var_h``.
         """
         N = self.s.N
-        fc = self._fc
-        fc.args[0][:] = x0
-        fc.args[1][:] = sigma if self.stochastic else 0.0
-        fc.args[2][:] = U_flat
-        fc.args[3][0] = n_u
-        fc()
+        self._call(self._fc, x0, U_flat, n_u, sigma)
         dZ, S = self._dZ, self._S
         if n_u > 0:
             As, Bs = self._As, self._Bs
@@ -213,12 +216,7 @@ class StructuredRti:
 
     def evaluate(self, x0: np.ndarray, U_flat: np.ndarray, kappa: float, n_u: int, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
         """Value-only rollout: (Z, Xs, g, var_h) at ``U_flat``, without Jacobians."""
-        fv = self._fv
-        fv.args[0][:] = x0
-        fv.args[1][:] = sigma if self.stochastic else 0.0
-        fv.args[2][:] = U_flat
-        fv.args[3][0] = n_u
-        fv()
+        self._call(self._fv, x0, U_flat, n_u, sigma)
         g, var_h = np.empty(self.s.N), np.empty(self.s.N)
         Xs = self._Xs_val if self.stochastic else None
         self._robust(Xs, self._Z_val, n_u, kappa, g, var_h)
