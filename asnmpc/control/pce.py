@@ -64,10 +64,6 @@ class Pce:
         A = np.linalg.pinv(hermite_basis(w, idx))
         return cls(w=w, A=A, indices=tuple(idx))
 
-    @property
-    def n_terms(self) -> int:
-        return len(self.indices)
-
     def mean_var(self, f_samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """E and Var of a function sampled at the points; ``f_samples`` has the samples on axis 0."""
         c = np.tensordot(self.A, f_samples, axes=(1, 0))

@@ -39,7 +39,3 @@ def speed_profile(ds: np.ndarray, kappa: np.ndarray, ggv: Ggv, v_top: float, lap
             v[i] = min(v[i], np.sqrt(v[j] ** 2 + 2.0 * ax * ds[i]))
     return v
 
-
-def longitudinal_acceleration(ds: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """a = v dv/ds on a closed line, from the forward difference (m/s^2)."""
-    return (np.roll(v, -1) ** 2 - v**2) / (2.0 * ds)
