@@ -50,8 +50,8 @@ def test_modelled_tracks_have_their_features(lib, ggv):
     mb, mo, lv = (lib.load(n, ggv) for n in ("monteblanco", "modena", "lvms"))
     assert mb.v_max == pytest.approx(37.5) and mo.v_max == pytest.approx(37.5)
     assert lv.v_max == pytest.approx(28.0)
-    assert 1.0 / np.abs(mb.kappa).max() == pytest.approx(17.0, abs=1.0)
-    assert 1.0 / np.abs(lv.kappa).max() == pytest.approx(23.0, abs=1.0)
+    assert 1.0 / np.abs(mb.kappa).max() == pytest.approx(15.4, abs=1.0)  # hairpin arc 15.41 m
+    assert 1.0 / np.abs(lv.kappa).max() == pytest.approx(21.6, abs=1.0)  # arcs 21.62 m
     w = mb.w_left + mb.w_right
     assert w.min() >= 9.0 - 1e-6 and w.max() <= 15.0 + 1e-6
 

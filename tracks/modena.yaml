@@ -8,19 +8,19 @@ layout:
   ds_m: 1.0
   smoothing_m: 20.0
   segments:
-    - {straight: 693.761, width: [6.0, 6.0]}
-    - {arc: 17, angle: 180, width: [6.5, 6.5]}
-    - {straight: 160.312, width: [5.5, 5.5]}
-    - {arc: 17, angle: -90, width: [6.0, 6.0]}
-    - {straight: 147.856, width: [6.5, 6.5]}
-    - {arc: 17, angle: 90, width: [5.5, 5.5]}
-    - {straight: 140.438, width: [6.0, 6.0]}
-    - {arc: 20, angle: 60, width: [6.5, 6.5]}
-    - {arc: 20, angle: -60, width: [5.5, 5.5]}
-    - {straight: 148.167, width: [6.0, 6.0]}
-    - {arc: 18, angle: 90, width: [6.5, 6.5]}
-    - {arc: 18, angle: -90, width: [5.5, 5.5]}
-    - {straight: 140.204, width: [6.0, 6.0]}
-    - {arc: 17, angle: 90, width: [6.5, 6.5]}
-    - {straight: 125.856, width: [5.5, 5.5]}
-    - {arc: 17, angle: 90, width: [6.0, 6.0]}
+    - {straight: 679.886, width: [6.0, 6.0]}
+    - {arc: 16.660, angle: 180, width: [6.5, 6.5]}
+    - {straight: 157.106, width: [5.5, 5.5]}
+    - {arc: 16.660, angle: -90, width: [6.0, 6.0]}
+    - {straight: 144.899, width: [6.5, 6.5]}
+    - {arc: 16.660, angle: 90, width: [5.5, 5.5]}
+    - {straight: 137.629, width: [6.0, 6.0]}
+    - {arc: 19.600, angle: 60, width: [6.5, 6.5]}
+    - {arc: 19.600, angle: -60, width: [5.5, 5.5]}
+    - {straight: 145.204, width: [6.0, 6.0]}
+    - {arc: 17.640, angle: 90, width: [6.5, 6.5]}
+    - {arc: 17.640, angle: -90, width: [5.5, 5.5]}
+    - {straight: 137.400, width: [6.0, 6.0]}
+    - {arc: 16.660, angle: 90, width: [6.5, 6.5]}
+    - {straight: 123.339, width: [5.5, 5.5]}
+    - {arc: 16.660, angle: 90, width: [6.0, 6.0]}

@@ -23,6 +23,7 @@ class MpcSettings:
     terminal_factor: float = 12.5
     slack_l1: float = 106.7
     slack_l2: float = 9.9
+    ggv_blend_mps: float = 2.0  # m/s below v_switch over which the ggv's speed switch is blended (0: hard)
     h_first_node: int = 1  # first node that carries the (robustified) acceleration constraint
     n_samples: int = 10
     pce_degree: int = 2

@@ -30,15 +30,17 @@ class TrackConfig:
     """``name``: a built-in or imported track, or a file path; ``v_top_mps`` caps the reference speed.
 
     A computed speed profile plans with the vehicle's ggv scaled by ``accel_scale``, ``brake_scale``
-    and ``lateral_scale``. The default braking scale 0.77 is what the real TUM Monteblanco race line
-    uses (-2.69 of -3.5 m/s^2); it leaves the MPC room to catch up after a lag.
+    and ``lateral_scale``. The defaults follow the real TUM Monteblanco race line, which brakes at
+    0.77 of the ggv (-2.69 of -3.5 m/s^2) and keeps the combined h at or below about 0.9 (p95 0.91):
+    a line planned at the full lateral limit leaves a robustified SNMPC no margin, so it falls behind
+    the reference and cuts corners (max |e_lat| 5.4 m against 2.6 m at 0.9, ``paper`` noise).
     """
 
     name: str = "monteblanco"
     v_top_mps: Optional[float] = None
     accel_scale: float = 1.0
     brake_scale: float = 0.77
-    lateral_scale: float = 1.0
+    lateral_scale: float = 0.9
 
 
 @dataclass

@@ -116,19 +116,31 @@ class StructuredRti:
     def _h(self, X: np.ndarray, dX: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """h (...) from states X (..., 8) and, given sensitivities dX (..., 8, 2N), dh/dU (..., 2N).
 
-        The ggv limit (by speed and the sign of a) is piecewise constant and treated as such.
+        The ggv's longitudinal limit switches with the sign of a (h is continuous there: a = 0) and
+        with speed at v_switch. The speed switch is blended over ``ggv_blend_mps`` below v_switch with
+        a C1 smoothstep, so the limit used is never looser than the true one. A hard switch would give
+        samples that straddle v_switch a PCE variance of h of up to sd 3 (measured), an artifact of
+        the step rather than of the uncertainty.
         """
         v_lon, psi_dot, a = X[..., 3], X[..., 5], X[..., 7]
-        p = self.ggv.p
-        low = v_lon < p.v_switch_mps
-        inv_ax2 = np.where(a >= 0.0, np.where(low, self._inv_ax2[0], self._inv_ax2[1]), np.where(low, self._inv_ax2[2], self._inv_ax2[3]))
+        b = self.s.ggv_blend_mps
+        v_sw = self.ggv.p.v_switch_mps
+        if b > 0.0:
+            t = np.clip((v_lon - (v_sw - b)) / b, 0.0, 1.0)
+            blend, dblend = t * t * (3.0 - 2.0 * t), 6.0 * t * (1.0 - t) / b
+        else:
+            blend, dblend = (v_lon >= v_sw).astype(float), 0.0
+        acc_lo, acc_hi, brk_lo, brk_hi = self._inv_ax2
+        pos = a >= 0.0
+        lo, span = np.where(pos, acc_lo, brk_lo), np.where(pos, acc_hi - acc_lo, brk_hi - brk_lo)
+        inv_ax2 = lo + span * blend
         inv_ay2 = 1.0 / self.ggv.ay_max**2
         a_lat = v_lon * psi_dot
         h = a * a * inv_ax2 + a_lat * a_lat * inv_ay2
         if dX is None:
             return h, None
         dh = (2 * a * inv_ax2)[..., None] * dX[..., 7, :]
-        dh += (2 * inv_ay2 * a_lat * psi_dot)[..., None] * dX[..., 3, :]
+        dh += (2 * inv_ay2 * a_lat * psi_dot + a * a * span * dblend)[..., None] * dX[..., 3, :]
         dh += (2 * inv_ay2 * a_lat * v_lon)[..., None] * dX[..., 5, :]
         return h, dh
 
