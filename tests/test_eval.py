@@ -147,9 +147,21 @@ def test_static_grid_study_adds_the_tuned_pair(tmp_path):
         assert tuned[0] == best.controller
 
 
-def test_executor_local_pool_and_ray_when_installed():
+def test_executor_local_pool_runs_jobs_in_parallel():
     from asnmpc.experiments.executor import run_all
 
     assert sorted(run_all(pow, [(2, 3), (3, 2), (4, 2)], "local", workers=2)) == [8, 9, 16]
+
+
+def test_ray_sweep_gives_the_local_pools_table(eval_folder, tmp_path):
+    """The eval sweep of ``eval_folder`` (local pool) run again as Ray tasks on a local Ray."""
     pytest.importorskip("ray")
-    assert sorted(run_all(pow, [(2, 3), (3, 2)], "ray")) == [8, 9]
+    folder, _ = eval_folder
+    r = run_cli("eval", "--track", "oval", "--controller", "nmpc", "--controller", "ssnmpc", "--seeds", "2", "--executor", "ray", *FAST,
+                f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (ray_folder,) = (tmp_path / "eval").iterdir()
+    timing = ["solve_ms_mean", "solve_ms_p99"]
+    local, remote = (pd.read_csv(f / "runs.csv").drop(columns=timing) for f in (folder, ray_folder))
+    keys = ["controller", "seed"]
+    pd.testing.assert_frame_equal(local.sort_values(keys).reset_index(drop=True), remote.sort_values(keys).reset_index(drop=True))
