@@ -166,6 +166,7 @@ def ablate(
     address: Optional[str] = typer.Option(None, help="Ray cluster address."),
     resume: Optional[Path] = typer.Option(None, help="Finish an interrupted ablate folder (skips finished jobs, same tables)."),
     study: str = typer.Option("paper", help="paper, or static-grid: first find the best static (kappa, N_u) on monteblanco."),
+    grid_seeds: Optional[int] = typer.Option(None, help="Seeds per pair of the static grid (default: --seeds)."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """The paper's study: controllers x {nominal, accurate, inaccurate} x {monteblanco, modena, lvms} x seeds,
@@ -184,7 +185,10 @@ def ablate(
     base = (["sim.duration_s=20"] if quick else []) + list(overrides or [])
     if study == "static-grid":
         grid = grid_controllers(quick)
-        folder, runs, _ = evaluate(plan(grid, ["accurate"], ["monteblanco"], n_seeds, None), base, "ablate-grid", None, executor, workers, address)
+        g_seeds = 1 if quick else (seeds if grid_seeds is None else grid_seeds)
+        if g_seeds < 1:
+            raise UserError(f"--grid-seeds: expected at least 1, got {g_seeds}")
+        folder, runs, _ = evaluate(plan(grid, ["accurate"], ["monteblanco"], g_seeds, None), base, "ablate-grid", None, executor, workers, address)
         tuned = best_static(runs)
         console.print(f"best static pair on monteblanco (accurate): {tuned} (grid in {folder})")
         controllers.append(tuned)
