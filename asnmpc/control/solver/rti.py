@@ -72,6 +72,7 @@ class StructuredRti:
         self.ggv = Ggv(vehicle.ggv)
         g = vehicle.ggv
         self._inv_ax2 = tuple(1.0 / x**2 for x in (g.ax_max_low_mps2, g.ax_max_high_mps2, g.ax_min_low_mps2, g.ax_min_high_mps2))
+        self._inv_ay2 = 1.0 / g.ay_max_mps2**2
         self.stochastic = stochastic
         N = s.N
         self.pce = Pce.build(s.n_samples, 3, s.pce_degree) if stochastic else None
@@ -126,23 +127,21 @@ class StructuredRti:
         b = self.s.ggv_blend_mps
         v_sw = self.ggv.p.v_switch_mps
         if b > 0.0:
-            t = np.clip((v_lon - (v_sw - b)) / b, 0.0, 1.0)
-            blend, dblend = t * t * (3.0 - 2.0 * t), 6.0 * t * (1.0 - t) / b
+            t = np.minimum(np.maximum((v_lon - (v_sw - b)) * (1.0 / b), 0.0), 1.0)
+            blend, dblend = t * t * (3.0 - 2.0 * t), (6.0 / b) * t * (1.0 - t)
         else:
             blend, dblend = (v_lon >= v_sw).astype(float), 0.0
         acc_lo, acc_hi, brk_lo, brk_hi = self._inv_ax2
         pos = a >= 0.0
         lo, span = np.where(pos, acc_lo, brk_lo), np.where(pos, acc_hi - acc_lo, brk_hi - brk_lo)
         inv_ax2 = lo + span * blend
-        inv_ay2 = 1.0 / self.ggv.ay_max**2
         a_lat = v_lon * psi_dot
-        h = a * a * inv_ax2 + a_lat * a_lat * inv_ay2
+        h = a * a * inv_ax2 + a_lat * a_lat * self._inv_ay2
         if dX is None:
             return h, None
-        dh = (2 * a * inv_ax2)[..., None] * dX[..., 7, :]
-        dh += (2 * inv_ay2 * a_lat * psi_dot + a * a * span * dblend)[..., None] * dX[..., 3, :]
-        dh += (2 * inv_ay2 * a_lat * v_lon)[..., None] * dX[..., 5, :]
-        return h, dh
+        # dh/dU = sum over (v_lon, psi_dot, a) of dh/dx_i dx_i/dU: one matmul over rows 3, 5, 7 of dX.
+        coef = np.stack([2 * self._inv_ay2 * a_lat * psi_dot + a * a * span * dblend, 2 * self._inv_ay2 * a_lat * v_lon, 2 * a * inv_ax2], axis=-1)
+        return h, np.matmul(coef[..., None, :], dX[..., 3::2, :])[..., 0, :]
 
     def _robust(self, Xs: np.ndarray | None, Z: np.ndarray, n_u: int, kappa: float, g: np.ndarray, var_h: np.ndarray,
                 S: np.ndarray | None = None, dZ: np.ndarray | None = None, dg: np.ndarray | None = None) -> None:
@@ -158,7 +157,7 @@ class StructuredRti:
             h_s, dh_s = self._h(Xs[1:n_u], None if S is None else S[1:n_u])
             A = self.pce.A
             c = A @ h_s.T  # (L, k_st)
-            var = np.sum(c[1:] ** 2, axis=0)
+            var = np.einsum("lk,lk->k", c[1:], c[1:])
             sd = np.sqrt(var + eps)
             g[:k_st] = c[0] + kappa * (sd - np.sqrt(eps))
             var_h[:k_st] = var
