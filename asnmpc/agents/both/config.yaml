@@ -3,7 +3,7 @@ track:
   v_top_mps: null
   accel_scale: 1.0
   brake_scale: 0.77
-  lateral_scale: 1.0
+  lateral_scale: 0.9
 vehicle:
   name: edgar
   m: 2520.0
@@ -87,6 +87,7 @@ controller:
     terminal_factor: 12.5
     slack_l1: 106.7
     slack_l2: 9.9
+    ggv_blend_mps: 2.0
     h_first_node: 1
     n_samples: 10
     pce_degree: 2
@@ -121,6 +122,8 @@ rl:
   time_limit_s: 150.0
   random_start: true
   ref_stride: 2
+  stop_at_lap: true
+  sigma_assumption: accurate
 ppo:
   name: default
   learning_rate: 0.0007
@@ -134,7 +137,7 @@ ppo:
   net_arch:
   - 64
   - 64
-  total_steps: 12000
+  total_steps: 8192
   checkpoint_every: 1000
   eval_every: 2000
 paths:
