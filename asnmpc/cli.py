@@ -174,7 +174,9 @@ def ablate(
     from asnmpc.experiments.evaluate import evaluate, plan
     from asnmpc.experiments.report import write_report
 
-    from asnmpc.experiments.static_grid import best_static, grid_controllers
+    from asnmpc.atomic import write_text_atomic
+    from asnmpc.experiments import plots
+    from asnmpc.experiments.static_grid import best_static, grid_controllers, grid_table
 
     if study not in ("paper", "static-grid"):
         raise UserError(f"--study: expected paper or static-grid, got '{study}'")
@@ -189,6 +191,9 @@ def ablate(
         if g_seeds < 1:
             raise UserError(f"--grid-seeds: expected at least 1, got {g_seeds}")
         folder, runs, _ = evaluate(plan(grid, ["accurate"], ["monteblanco"], g_seeds, None), base, "ablate-grid", None, executor, workers, address)
+        table = grid_table(runs)
+        write_text_atomic(folder / "grid.csv", table.to_csv(index=False))
+        plots.static_grid(table, folder / "plots" / "grid_map.png")
         tuned = best_static(runs)
         console.print(f"best static pair on monteblanco (accurate): {tuned} (grid in {folder})")
         controllers.append(tuned)

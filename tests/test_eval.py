@@ -143,6 +143,11 @@ def test_static_grid_study_adds_the_tuned_pair(tmp_path):
     tuned = sorted(set(runs.controller) - {"ssnmpc"})
     assert len(tuned) == 1 and tuned[0] in set(grid_runs.controller)
     assert "best static pair" in r.stdout
+    table = pd.read_csv(grid / "grid.csv")
+    assert sorted(zip(table.kappa, table.n_u)) == [(0.0, 5), (0.0, 25), (1.0, 5), (1.0, 25)]
+    mean_e = grid_runs.groupby("controller").max_abs_e_lat_m.mean()
+    assert np.allclose(table.sort_values(["kappa", "n_u"]).max_abs_e_lat_m, [mean_e[f"ssnmpc-k{k:g}-n{n}"] for k, n in [(0, 5), (0, 25), (1, 5), (1, 25)]])
+    assert (grid / "plots" / "grid_map.png").stat().st_size > 5000
     if (grid_runs.stop_reason == "duration").all() and (grid_runs.infeasible_calls == 0).all():
         assert tuned[0] == best.controller
 

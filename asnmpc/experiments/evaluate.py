@@ -51,11 +51,20 @@ def write_tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     return runs, summary
 
 
+PANEL_LIMIT = 8  # controllers per figure
+
+
 def draw(folder: Path, runs: pd.DataFrame, base: list[str]) -> list[Path]:
-    """The figures per (scenario, track) from each controller's first seed; box plots over all seeds."""
+    """The figures per (scenario, track) from each controller's first seed; box plots over all seeds.
+
+    A group of more than ``PANEL_LIMIT`` controllers (the static grid) gets none: one panel or line per
+    controller would not be readable; the grid has its own map (``plots.static_grid``).
+    """
     out = []
     (folder / "plots").mkdir(exist_ok=True)
     for (sc, tr), g in runs.groupby(["scenario", "track"]):
+        if g["controller"].nunique() > PANEL_LIMIT:
+            continue
         seed = int(g["seed"].min())
         logs = {c: pd.read_parquet(folder / "jobs" / Job(c, sc, tr, seed).key / "log.parquet") for c in sorted(set(g["controller"]))}
         cfg, _ = compose_config([f"track.name={tr}", *base])

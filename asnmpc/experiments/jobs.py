@@ -70,18 +70,25 @@ def static_name(kappa: float, n_u: int) -> str:
     return f"ssnmpc-k{kappa:g}-n{n_u}"
 
 
+def parse_static(name: str) -> tuple[float, int] | None:
+    """(kappa, N_u) of a parametric ``ssnmpc-k<kappa>-n<n_u>`` name, else None."""
+    parts = name.split("-")
+    if len(parts) == 3 and parts[0] == "ssnmpc" and parts[1][:1] == "k" and parts[2][:1] == "n":
+        try:
+            return float(parts[1][1:]), int(parts[2][1:])
+        except ValueError:
+            return None
+    return None
+
+
 def controller_overrides(name: str) -> list[str]:
     """Config overrides of a controller name, including the parametric ``ssnmpc-k<kappa>-n<n_u>``."""
     if name in CONTROLLERS:
         return list(CONTROLLERS[name][0])
-    parts = name.split("-")
-    if len(parts) == 3 and parts[0] == "ssnmpc" and parts[1][:1] == "k" and parts[2][:1] == "n":
-        try:
-            kappa, n_u = float(parts[1][1:]), int(parts[2][1:])
-        except ValueError:
-            pass
-        else:
-            return ["controller=snmpc", "adapt=none", f"adapt.kappa_default={kappa}", f"adapt.n_u_default={n_u}"]
+    static = parse_static(name)
+    if static is not None:
+        kappa, n_u = static
+        return ["controller=snmpc", "adapt=none", f"adapt.kappa_default={kappa}", f"adapt.n_u_default={n_u}"]
     raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, or ssnmpc-k<kappa>-n<n_u>)")
 
 

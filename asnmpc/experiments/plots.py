@@ -114,6 +114,27 @@ def boxplots(logs_by_group: dict[str, dict[str, pd.DataFrame]], path: Path) -> P
     return _save(fig, path)
 
 
+def static_grid(table: pd.DataFrame, path: Path) -> Path:
+    """Mean max |e_lat| over the (kappa, N_u) grid, each cell annotated with its infeasible calls per run;
+    cells with early stops are hatched."""
+    e = table.pivot(index="kappa", columns="n_u", values="max_abs_e_lat_m")
+    inf = table.pivot(index="kappa", columns="n_u", values="infeasible_calls")
+    stops = table.pivot(index="kappa", columns="n_u", values="early_stops")
+    fig, ax = plt.subplots(figsize=(1.0 * e.shape[1] + 3, 0.45 * e.shape[0] + 2))
+    im = ax.imshow(e.to_numpy(), origin="lower", aspect="auto", cmap="viridis")
+    for (i, j), v in np.ndenumerate(inf.to_numpy()):
+        ax.text(j, i, f"{v:.1f}", ha="center", va="center", fontsize=7, color="w")
+        if stops.to_numpy()[i, j] > 0:
+            ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="//", edgecolor="r", lw=0))
+    ax.set_xticks(range(e.shape[1]), [str(c) for c in e.columns])
+    ax.set_yticks(range(e.shape[0]), [f"{k:g}" for k in e.index])
+    ax.set_xlabel("N_u [nodes]")
+    ax.set_ylabel("kappa")
+    ax.set_title("mean max |e_lat| (colour), infeasible calls per run (text), early stops (hatched)")
+    fig.colorbar(im, ax=ax, label="max |e_lat| [m]")
+    return _save(fig, path)
+
+
 def learning_curve(folder: Path, path: Path) -> Path:
     """Episode rewards (rolling mean) and the fixed-seed evaluation return over training steps."""
     fig, ax = plt.subplots(figsize=(8, 4))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from asnmpc.experiments.jobs import static_name
+from asnmpc.experiments.jobs import parse_static, static_name
 
 KAPPAS = [round(0.2 * i, 1) for i in range(11)]  # 0, 0.2, ..., 2.0
 N_US = [5, 10, 15, 20, 25, 30, 35, 38]
@@ -28,3 +28,13 @@ def best_static(runs: pd.DataFrame) -> str:
     g = g[g.stops == g.stops.min()]
     g = g[g.infeasible <= np.nanmin(g.infeasible) + 1e-9] if len(g) > 1 else g
     return str(g.e_lat.idxmin())
+
+
+def grid_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per grid point: kappa, n_u, the mean max |e_lat| (m), infeasible calls and early stops."""
+    pairs = runs.controller.map(parse_static)
+    g = runs.assign(kappa=pairs.str[0], n_u=pairs.str[1], early=runs.stop_reason != "duration")
+    return (g.groupby(["kappa", "n_u"])
+            .agg(max_abs_e_lat_m=("max_abs_e_lat_m", "mean"), infeasible_calls=("infeasible_calls", "mean"),
+                 early_stops=("early", "sum"), seeds=("seed", "nunique"))
+            .reset_index())
