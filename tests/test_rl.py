@@ -142,11 +142,17 @@ def test_short_training_writes_a_loadable_policy_and_resume_continues(tmp_path):
     for f in ("policy.zip", "best.zip", "layout.json", "config.yaml", "meta.json", "checkpoints/last.zip", "eval.csv", "logs/progress.csv", "learning_curve.png"):
         assert (folder / f).is_file(), f
     assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 16
+    episodes_before = pd.read_csv(folder / "monitor.monitor.csv", skiprows=1)
     r = _train(tmp_path, "--resume", str(folder), "--steps", "32")
     assert r.returncode == 0, r.stderr
     assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 32
     progress = pd.read_csv(folder / "logs" / "progress.csv")
     assert progress["time/total_timesteps"].max() == 32
+    # The resumed run keeps the earlier logs: its episodes are appended, the earlier progress rows kept aside.
+    episodes_after = pd.read_csv(folder / "monitor.monitor.csv", skiprows=1)
+    assert len(episodes_before) > 0 and len(episodes_after) > len(episodes_before)
+    pd.testing.assert_frame_equal(episodes_after.iloc[: len(episodes_before)], episodes_before)
+    assert pd.read_csv(folder / "logs" / "progress.before-16.csv")["time/total_timesteps"].max() == 16
     from stable_baselines3 import PPO
 
     model = PPO.load(str(folder / "policy.zip"), device="cpu")

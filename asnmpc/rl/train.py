@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -19,6 +20,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
+from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
 from asnmpc.atomic import write_atomic, write_text_atomic
@@ -125,10 +127,26 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
     factories = [worker(make_env) for _ in range(n_envs)]
     vec = SubprocVecEnv(factories, start_method="fork") if n_envs > 1 else DummyVecEnv(factories)
-    vec = VecMonitor(vec, str(folder / "monitor"))
-    vec.seed(seed)
     last = folder / "checkpoints" / "last.zip"
-    if resume and last.is_file():
+    resuming = resume and last.is_file()
+    monitor = folder / "monitor.monitor.csv"
+    kept = folder / ".monitor.before-resume.csv"
+    if resuming and monitor.is_file():
+        os.replace(monitor, kept)
+    vec = VecMonitor(vec, str(folder / "monitor"))
+    if resuming:
+        # VecMonitor truncates its file: put the earlier episodes back and append the new ones to them.
+        vec.results_writer.close()
+        if kept.is_file():
+            os.replace(kept, monitor)
+        vec.results_writer = ResultsWriter(str(folder / "monitor"), override_existing=False)
+        # SB3's CSV logger truncates too: the earlier rows move to progress.before-<steps>.csv.
+        earlier = folder / "logs" / "progress.csv"
+        if earlier.is_file():
+            steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]
+            os.replace(earlier, folder / "logs" / f"progress.before-{steps}.csv")
+    vec.seed(seed)
+    if resuming:
         model = PPO.load(str(last), env=vec, device="cpu")
     else:
         model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
