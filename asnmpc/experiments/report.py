@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from asnmpc.experiments.jobs import parse_static
 from asnmpc.experiments.tables import paired_bootstrap
 
 # (claim, paper value in %), as stated in the paper's Section V.
@@ -68,6 +69,12 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame) -> Pat
         ("aSNMPC vs sSNMPC, accurate, LVMS", PAPER["gain_accurate_lvms"], _gain(runs, "asnmpc", "accurate", "lvms")),
         ("aSNMPC vs sSNMPC, inaccurate, LVMS", PAPER["gain_inaccurate_lvms"], _gain(runs, "asnmpc", "inaccurate", "lvms")),
     ]
+    # Beyond the paper: the agent against a tuned static SNMPC (``ablate --study static-grid``).
+    for tuned in sorted(c for c in set(runs.controller) if parse_static(c) is not None):
+        kappa, n_u = parse_static(tuned)
+        for track in sorted(set(runs.track)):
+            rows.append((f"aSNMPC vs tuned static SNMPC (kappa {kappa:g}, N_u {n_u}), accurate, {track}", None,
+                         _gain(runs, "asnmpc", "accurate", track, reference=tuned)))
     lines = [
         "# Ablation report",
         "",
