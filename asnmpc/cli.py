@@ -194,7 +194,7 @@ def ablate(
         table = grid_table(runs)
         write_text_atomic(folder / "grid.csv", table.to_csv(index=False))
         plots.static_grid(table, folder / "plots" / "grid_map.png")
-        tuned = best_static(runs)
+        tuned = best_static(table)
         console.print(f"best static pair on monteblanco (accurate): {tuned} (grid in {folder})")
         controllers.append(tuned)
     jobs = plan(controllers, scenarios, tracks, n_seeds, None) + plan(controllers, ["feasibility"], ["monteblanco"], n_seeds, None)

@@ -17,19 +17,6 @@ def grid_controllers(quick: bool = False) -> list[str]:
     return [static_name(k, n) for k in kappas for n in n_us]
 
 
-def best_static(runs: pd.DataFrame) -> str:
-    """The grid point with the smallest mean max |e_lat| among those with the fewest early stops and
-    infeasible calls (a tuned controller must also be feasible)."""
-    g = runs.groupby("controller").agg(
-        stops=("stop_reason", lambda s: int((s != "duration").sum())),
-        infeasible=("infeasible_calls", "mean"),
-        e_lat=("max_abs_e_lat_m", "mean"),
-    )
-    g = g[g.stops == g.stops.min()]
-    g = g[g.infeasible <= np.nanmin(g.infeasible) + 1e-9] if len(g) > 1 else g
-    return str(g.e_lat.idxmin())
-
-
 def grid_table(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per grid point: kappa, n_u, the mean max |e_lat| (m), infeasible calls and early stops."""
     pairs = runs.controller.map(parse_static)
@@ -38,3 +25,12 @@ def grid_table(runs: pd.DataFrame) -> pd.DataFrame:
             .agg(max_abs_e_lat_m=("max_abs_e_lat_m", "mean"), infeasible_calls=("infeasible_calls", "mean"),
                  early_stops=("early", "sum"), seeds=("seed", "nunique"))
             .reset_index())
+
+
+def best_static(table: pd.DataFrame) -> str:
+    """The grid point of ``grid_table`` with the smallest mean max |e_lat| among those with the fewest
+    early stops and infeasible calls (a tuned controller must also be feasible)."""
+    g = table[table.early_stops == table.early_stops.min()]
+    g = g[g.infeasible_calls <= np.nanmin(g.infeasible_calls) + 1e-9] if len(g) > 1 else g
+    best = g.loc[g.max_abs_e_lat_m.idxmin()]
+    return static_name(float(best.kappa), int(best.n_u))
