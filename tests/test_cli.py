@@ -109,3 +109,15 @@ def test_bench_rl_rows(tmp_path):
     assert list(table["workers"]) == [1, 2]
     assert (table["env_steps_per_s"] > 0).all()
     assert np.allclose(table["mpc_calls_per_s"] / table["env_steps_per_s"], round(0.8 * 12 * 0.08 / 0.02))
+
+
+def test_run_folders_claimed_at_once_are_distinct(tmp_path):
+    """Processes started in the same second (here: 8 at once) each get their own folder."""
+    import multiprocessing as mp
+
+    from asnmpc.experiments.rundir import persistent_run_folder
+
+    with mp.get_context("fork").Pool(8) as pool:
+        folders = pool.starmap(persistent_run_folder, [(tmp_path, "simulate", "modena")] * 8)
+    assert len(set(folders)) == 8 and all(f.is_dir() for f in folders)
+    assert sorted(p.name for p in (tmp_path / "simulate").iterdir()) == sorted(f.name for f in folders)

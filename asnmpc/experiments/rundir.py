@@ -78,32 +78,40 @@ class RunFolder:
     final: Path
 
 
-def _unique_path(runs_root: Path, command: str, *parts: str) -> Path:
-    """``runs_root/command/<UTC timestamp>_<parts>`` that does not exist yet (a -2, -3 ... suffix if needed)."""
+def _claim(runs_root: Path, command: str, *parts: str, partial: bool = False) -> Path:
+    """Create ``runs_root/command/<UTC timestamp>_<parts>`` (a -2, -3 ... suffix if taken) and return it.
+
+    The folder is claimed with an atomic ``mkdir``, so two processes started in the same second get
+    different folders. With ``partial`` the created folder is the hidden ``.<name>.partial`` and the
+    returned path the final name, which is free as well.
+    """
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     name = "_".join(x for x in (stamp, *(_slug(p) for p in parts)) if x)
     parent = Path(runs_root) / command
     parent.mkdir(parents=True, exist_ok=True)
-    final, i = parent / name, 1
-    while final.exists():
+    i = 1
+    while True:
+        final = parent / (name if i == 1 else f"{name}-{i}")
         i += 1
-        final = parent / f"{name}-{i}"
-    return final
+        if final.exists():
+            continue
+        try:
+            (final.parent / f".{final.name}.partial" if partial else final).mkdir()
+        except FileExistsError:
+            continue
+        return final
 
 
 def persistent_run_folder(runs_root: Path, command: str, *parts: str) -> Path:
     """A run folder created at once, for work that must survive interruption (training, eval, ablate)."""
-    folder = _unique_path(runs_root, command, *parts)
-    folder.mkdir()
-    return folder
+    return _claim(runs_root, command, *parts)
 
 
 @contextmanager
 def run_folder(runs_root: Path, command: str, track: str, tag: str = "") -> Iterator[RunFolder]:
     """Yield a fresh folder to write into; on success it is renamed to its final name, on error removed."""
-    final = _unique_path(runs_root, command, Path(track).stem, tag)
+    final = _claim(runs_root, command, Path(track).stem, tag, partial=True)
     tmp = final.parent / f".{final.name}.partial"
-    tmp.mkdir()
     try:
         yield RunFolder(path=tmp, final=final)
     except BaseException:
