@@ -57,3 +57,27 @@ def test_window_is_spaced_in_time_and_yaw_continuous(circle):
     assert w.yaw[0] == pytest.approx(4 * np.pi, abs=0.02)
     assert np.all(np.abs(np.diff(w.yaw)) < 0.1)
     assert np.allclose(np.hypot(w.x, w.y - 100.0), 100.0, atol=1e-2)
+
+
+def test_retimed_window_accelerates_from_the_measured_speed(circle):
+    """Constant a_max from v0 below the line's speed: v(t) = v0 + a t and s(t) = v0 t + a t^2 / 2
+    exactly (v^2 = v0^2 + 2 a d), capped at v_ref once reached."""
+    a, v_line = 2.0, circle.v_ref[0]
+    v0 = v_line - 4.0
+    planner = Planner(circle, n_points=39, dt=0.08, a_max=lambda v: np.full(np.shape(v), a))
+    w = planner.window(0.0, 0.0, 0.0, v0)
+    t = 0.08 * np.arange(39)
+    t_cap = (v_line - v0) / a
+    v_exp = np.minimum(v0 + a * t, v_line)
+    s_exp = np.where(t < t_cap, v0 * t + 0.5 * a * t**2, v0 * t_cap + 0.5 * a * t_cap**2 + v_line * (t - t_cap))
+    assert np.allclose(w.v, v_exp, atol=0.02)
+    assert np.allclose(np.unwrap(w.s * 2 * np.pi / circle.length) * circle.length / (2 * np.pi), s_exp, atol=0.05)
+    assert np.allclose(np.hypot(w.x, w.y - 100.0), 100.0, atol=1e-2)
+
+
+def test_retimed_window_at_or_above_the_line_speed_is_the_line(circle):
+    plain = Planner(circle, n_points=39, dt=0.08).window(0.0, 0.0, 0.0)
+    retimed = Planner(circle, n_points=39, dt=0.08, a_max=lambda v: np.full(np.shape(v), 2.0))
+    for v0 in (circle.v_ref[0], circle.v_ref[0] + 5.0):
+        w = retimed.window(0.0, 0.0, 0.0, v0)
+        assert np.allclose(w.s, plain.s, atol=1e-6) and np.allclose(w.v, plain.v, atol=1e-9)

@@ -116,7 +116,7 @@ def test_observation_is_invariant_to_a_rigid_motion_of_the_map():
     from asnmpc.track.projection import Projector
     from asnmpc.track.reference import Planner
 
-    env_b.loop.planner = Planner(moved, *env_b.loop.controller.horizon)
+    env_b.loop.planner = Planner(moved, *env_b.loop.controller.horizon, env_a.loop.planner.a_max)
     env_b.loop.truth_projector = Projector(moved)
     oa, _ = env_a.reset(seed=3)
     ob, _ = env_b.reset(seed=3)

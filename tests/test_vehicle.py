@@ -59,3 +59,21 @@ def test_steady_state_circle_in_linear_range(vehicle):
     Cr = vehicle.tyre_rear.B * vehicle.tyre_rear.C * vehicle.tyre_rear.D
     K = vehicle.m / L * (vehicle.l_r / Cf - vehicle.l_f / Cr)
     assert psi_dot == pytest.approx(speed * delta / (L + K * speed**2), rel=0.03)
+
+
+def test_net_acceleration_max_is_the_straight_line_acceleration_at_the_ggv_limit(vehicle):
+    """At a = a_x,max(v) on a straight, dv_lon/dt of the model equals net_acceleration_max(v)."""
+    import casadi as ca
+
+    from asnmpc.vehicle.ggv import Ggv
+    from asnmpc.vehicle.model import net_acceleration_max, ode
+
+    x, u = ca.SX.sym("x", 8), ca.SX.sym("u", 2)
+    f = ca.Function("f", [x, u], [ode(x, u, vehicle)])
+    a_max = net_acceleration_max(vehicle)
+    ggv = Ggv(vehicle.ggv)
+    for v in (5.0, 11.0, 15.0, 24.0, 38.0):
+        a = float(ggv.ax_max(v))
+        dv = float(f([0, 0, 0, v, 0, 0, 0, a], [0, 0])[3])
+        assert float(a_max(np.asarray(v))) == pytest.approx(dv, rel=1e-12)
+        assert dv < a

@@ -31,7 +31,7 @@ def bench_row(cfg: AppConfig, controller: str, n_u: int, kappa: float, calls: in
     mpc = Mpc(cfg.vehicle, settings, cache_dir(cfg) / "solvers", stochastic=(controller == "snmpc"))
     build_s = time.perf_counter() - t0
     c = dataclasses.replace(c, controller=dataclasses.replace(cfg.controller, name=controller))
-    loop = ClosedLoop(build_track(c), build_plant(c), mpc, c.sim, build_noise(c, c.seed), sigma_listener(c, mpc))
+    loop = ClosedLoop(build_track(c), build_plant(c), mpc, c.sim, build_noise(c, c.seed), sigma_listener(c, mpc), c.vehicle)
     t0 = time.perf_counter()
     res = loop.run()
     wall = time.perf_counter() - t0

@@ -140,7 +140,7 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
     (cfg, node), policy = job_config(job, base)
     if job.controller == "nmpc":
         controller = build_controller(cfg)
-        loop = ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller))
+        loop = ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle)
         result = loop.run()
     else:
         cfg = _eval_cfg(cfg)

@@ -30,7 +30,7 @@ def simulate(cfg: AppConfig, node, overrides: list[str], progress: bool = True) 
     plant = build_plant(cfg)
     noise = build_noise(cfg, cfg.seed)
     controller = build_controller(cfg)
-    loop = ClosedLoop(track, plant, controller, cfg.sim, noise, sigma_listener(cfg, controller))
+    loop = ClosedLoop(track, plant, controller, cfg.sim, noise, sigma_listener(cfg, controller), cfg.vehicle)
     with run_folder(runs_root(cfg), "simulate", track.name, cfg.tag or controller.name) as rf:
         write_provenance(rf.path, to_yaml(node), overrides, collect_meta({"seed": cfg.seed}, sys.argv))
         if progress:

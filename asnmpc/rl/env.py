@@ -59,7 +59,7 @@ class AsnmpcEnv(gym.Env):
         self.ranges, self.period_s = ranges, period_s
         sim = dataclasses.replace(sim, duration_s=settings.time_limit_s, stop_at_lap=settings.stop_at_lap)
         self._fixed_sigma = np.array(mpc.sigma)
-        self.loop = ClosedLoop(track, plant, mpc, sim, None, self._on_sigma)
+        self.loop = ClosedLoop(track, plant, mpc, sim, None, self._on_sigma, mpc.rti.vehicle)
         n_p, ts = mpc.s.N, mpc.s.Ts
         self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / sim.dt)), 1)
         self.ref_idx = np.arange(0, n_p + 1, settings.ref_stride)
@@ -90,7 +90,7 @@ class AsnmpcEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         loop, k = self.loop, min(self.loop.k, self.loop.n_steps - 1)
         x = loop.x + (loop.noise.noise(k) if loop.noise is not None else 0.0)
-        ref = loop.planner.window(x[0], x[1], x[2])
+        ref = loop.planner.window(x[0], x[1], x[2], float(np.hypot(x[3], x[4])))
         c, s = np.cos(x[2]), np.sin(x[2])
         dx, dy = ref.x[self.ref_idx] - x[0], ref.y[self.ref_idx] - x[1]
         ego = np.column_stack([c * dx + s * dy, -s * dx + c * dy, ref.v[self.ref_idx]]).ravel()

@@ -16,7 +16,7 @@ from asnmpc.track.projection import Projector
 from asnmpc.track.reference import Planner
 from asnmpc.track.track import Track, interp_periodic
 from asnmpc.vehicle.ggv import Ggv
-from asnmpc.vehicle.model import INPUT_NAMES, STATE_NAMES, step_function
+from asnmpc.vehicle.model import INPUT_NAMES, STATE_NAMES, net_acceleration_max, step_function
 from asnmpc.vehicle.params import VehicleParams
 
 
@@ -24,7 +24,8 @@ from asnmpc.vehicle.params import VehicleParams
 class SimSettings:
     """Loop settings: step ``dt`` (s), RK4 ``substeps``, ``duration_s``, how far past a border counts as off
     track (m), the tolerance on h > 1 for a violation, the start arc length (m), and whether to stop at
-    the end of the first lap."""
+    the end of the first lap; ``retime_reference``: the planner re-times the race line from the measured
+    speed (see ``Planner``)."""
 
     dt: float = 0.02
     substeps: int = 2
@@ -33,6 +34,7 @@ class SimSettings:
     h_tolerance: float = 0.02
     start_s: float = 0.0
     stop_at_lap: bool = False
+    retime_reference: bool = True
 
 
 @dataclass
@@ -60,9 +62,10 @@ class ClosedLoop:
     """Runs a controller on a track against a plant with its own parameters (model mismatch allowed)."""
 
     def __init__(self, track: Track, plant: VehicleParams, controller: Controller, settings: SimSettings, noise: NoiseProcess | None = None,
-                 sigma_listener: Callable[[dict[str, float]], None] | None = None) -> None:
+                 sigma_listener: Callable[[dict[str, float]], None] | None = None, planner_vehicle: VehicleParams | None = None) -> None:
         """``sigma_listener`` is told the noise's sigmas at the start and whenever they are re-drawn
-        (all zero without noise): the hook for a controller that assumes the simulated sigmas."""
+        (all zero without noise): the hook for a controller that assumes the simulated sigmas.
+        ``planner_vehicle``: the vehicle the planner re-times the reference for (default: the plant)."""
         self.track = track
         self.plant = plant
         self.controller = controller
@@ -72,7 +75,7 @@ class ClosedLoop:
         self.ggv = Ggv(plant.ggv)
         self._step = FastCall(step_function(plant, settings.dt, settings.substeps, "plant"))
         n_ref, dt_ref = controller.horizon
-        self.planner = Planner(track, n_ref, dt_ref)
+        self.planner = Planner(track, n_ref, dt_ref, net_acceleration_max(planner_vehicle or plant) if settings.retime_reference else None)
         self.truth_projector = Projector(track)
 
     @property
@@ -118,7 +121,7 @@ class ClosedLoop:
             if self.sigma_listener is not None and (k == 0 or (self.noise is not None and k % self.noise.period_steps == 0)):
                 self.sigma_listener(self.noise.sigma_at(k) if self.noise is not None else dict.fromkeys(SIGMA_KEYS, 0.0))
             x_meas = x + (self.noise.noise(k) if self.noise is not None else 0.0)
-            ref = self.planner.window(x_meas[0], x_meas[1], x_meas[2])
+            ref = self.planner.window(x_meas[0], x_meas[1], x_meas[2], float(np.hypot(x_meas[3], x_meas[4])))
             u, info = self.controller.step(x_meas, ref)
             # Log the state at t with the input applied from t.
             proj = self.truth_projector.project(x[0], x[1])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.params import Tyre, VehicleParams
 
 NX = 8
@@ -31,6 +32,34 @@ def _combined_slip_factor(F_x: ca.SX, F_z: float, C: float) -> ca.SX:
     return ca.sqrt(1.0 - G**2)
 
 
+def rolling_coefficient(v):
+    """Rolling-resistance coefficient f_r (-) at speed ``v`` (m/s); casadi or numpy."""
+    v_100kmh = 3.6 * v / 100.0
+    return 0.009 + 0.002 * v_100kmh + 0.0003 * v_100kmh**4
+
+
+def drag_force(v_lon, p: VehicleParams):
+    """Aerodynamic drag (N) at longitudinal speed ``v_lon`` (m/s); casadi or numpy."""
+    return 0.5 * p.rho * p.S * p.c_d * v_lon**2
+
+
+def resistance_deceleration(v, p: VehicleParams):
+    """Deceleration (m/s^2, >= 0) from rolling resistance and drag when driving straight at ``v`` (m/s):
+    what the ggv's a leaves as net acceleration is a minus this."""
+    return rolling_coefficient(v) * p.g + drag_force(v, p) / p.m
+
+
+def net_acceleration_max(p: VehicleParams):
+    """v (m/s) -> the net longitudinal acceleration (m/s^2) the vehicle reaches driving straight at v: the
+    ggv's accelerating limit on a minus rolling resistance and drag."""
+    ggv = Ggv(p.ggv)
+
+    def a_max(v):
+        return ggv.ax_max(v) - resistance_deceleration(v, p)
+
+    return a_max
+
+
 def ode(x: ca.SX, u: ca.SX, p: VehicleParams) -> ca.SX:
     """Continuous-time dynamics x_dot = f(x, u) as a casadi expression (SX or MX)."""
     psi, v_lon, v_lat, psi_dot, delta, a = x[2], x[3], x[4], x[5], x[6], x[7]
@@ -41,11 +70,10 @@ def ode(x: ca.SX, u: ca.SX, p: VehicleParams) -> ca.SX:
     alpha_r = ca.atan((p.l_r * psi_dot - v_lat) / v_safe)
 
     F_zf, F_zr = p.static_axle_loads
-    v_kmh = 3.6 * ca.sqrt(v_lon**2 + v_lat**2)
-    f_r = 0.009 + 0.002 * (v_kmh / 100.0) + 0.0003 * (v_kmh / 100.0) ** 4
+    f_r = rolling_coefficient((v_lon**2 + v_lat**2) ** 0.5)
     F_xf = -f_r * F_zf
     F_xr = p.m * a - f_r * F_zr
-    F_aero = 0.5 * p.rho * p.S * p.c_d * v_lon**2
+    F_aero = drag_force(v_lon, p)
 
     F_yf = _pacejka(p.tyre_front, alpha_f) * _combined_slip_factor(F_xf, F_zf, p.tyre_front.C)
     F_yr = _pacejka(p.tyre_rear, alpha_r) * _combined_slip_factor(F_xr, F_zr, p.tyre_rear.C)

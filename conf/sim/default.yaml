@@ -6,4 +6,5 @@ off_track_margin_m: 1.0
 h_tolerance: 0.02
 start_s: 0.0
 stop_at_lap: false
+retime_reference: true   # the planner re-times the race line from the measured speed (Planner)
 plant: {}   # e.g. +sim.plant.m=2700 for model mismatch
