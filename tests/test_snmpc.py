@@ -96,7 +96,7 @@ def test_blended_ggv_limit_is_never_looser_and_exact_outside_its_band(rti_s):
     X[:, 3] = rng.uniform(5.0, 20.0, 4000)  # v_lon across v_switch = 11.11 m/s
     X[:, 5] = rng.uniform(-0.5, 0.5, 4000)
     X[:, 7] = rng.uniform(-4.5, 3.0, 4000)
-    h, dh = rti_s._h(X, np.broadcast_to(np.eye(8), (4000, 8, 8)))
+    h, dh = rti_s._h(X, grad=True)
     v, a = X[:, 3], X[:, 7]
     h_true = Ggv(rti_s.vehicle.ggv).h(a, v * X[:, 5], v)
     v_sw, band = rti_s.vehicle.ggv.v_switch_mps, rti_s.s.ggv_blend_mps

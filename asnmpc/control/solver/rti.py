@@ -114,8 +114,8 @@ class StructuredRti:
         self.qp = SoftQp(nv, N, N, s.slack_l1, s.slack_l2, s.qp_iter_limit, s.qp_time_limit_s)
 
     # ----------------------------------------------------------------- model pieces
-    def _h(self, X: np.ndarray, dX: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-        """h (...) from states X (..., 8) and, given sensitivities dX (..., 8, 2N), dh/dU (..., 2N).
+    def _h(self, X: np.ndarray, grad: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+        """h (...) from states X (..., 8) and, with ``grad``, dh/dx (..., 8) (nonzero on v_lon, psi_dot, a).
 
         The ggv's longitudinal limit switches with the sign of a (h is continuous there: a = 0) and
         with speed at v_switch. The speed switch is blended over ``ggv_blend_mps`` below v_switch with
@@ -137,11 +137,13 @@ class StructuredRti:
         inv_ax2 = lo + span * blend
         a_lat = v_lon * psi_dot
         h = a * a * inv_ax2 + a_lat * a_lat * self._inv_ay2
-        if dX is None:
+        if not grad:
             return h, None
-        # dh/dU = sum over (v_lon, psi_dot, a) of dh/dx_i dx_i/dU: one matmul over rows 3, 5, 7 of dX.
-        coef = np.stack([2 * self._inv_ay2 * a_lat * psi_dot + a * a * span * dblend, 2 * self._inv_ay2 * a_lat * v_lon, 2 * a * inv_ax2], axis=-1)
-        return h, np.matmul(coef[..., None, :], dX[..., 3::2, :])[..., 0, :]
+        dh = np.zeros(X.shape)
+        dh[..., 3] = 2 * self._inv_ay2 * a_lat * psi_dot + a * a * span * dblend
+        dh[..., 5] = 2 * self._inv_ay2 * a_lat * v_lon
+        dh[..., 7] = 2 * a * inv_ax2
+        return h, dh
 
     def _robust(self, Xs: np.ndarray | None, Z: np.ndarray, n_u: int, kappa: float, g: np.ndarray, var_h: np.ndarray,
                 S: np.ndarray | None = None, dZ: np.ndarray | None = None, dg: np.ndarray | None = None) -> None:
@@ -149,31 +151,34 @@ class StructuredRti:
 
         Nodes 1..n_u-1 use the PCE of the samples (E[h] = c_0, Var[h] = sum_{k>=1} c_k^2); from n_u on
         the nominal h(E[x]) with Var = 0. The sqrt(eps) offset makes sigma = 0 give the NMPC exactly.
+        With c = A h(samples), dg/dh_i = beta_i = A_0i + (kappa / sd) sum_{l>=1} c_l A_li, so the gradient
+        is one weighted sum over the samples' state sensitivities: dg = sum_i beta_i dh/dx_i S_i.
         """
         eps = self.s.var_eps
         k_st = max(n_u - 1, 0)
+        grad = dg is not None
         var_h[:] = 0.0
         if k_st > 0:
-            h_s, dh_s = self._h(Xs[1:n_u], None if S is None else S[1:n_u])
+            h_s, dh_s = self._h(Xs[1:n_u], grad)
             A = self.pce.A
             c = A @ h_s.T  # (L, k_st)
             var = np.einsum("lk,lk->k", c[1:], c[1:])
             sd = np.sqrt(var + eps)
             g[:k_st] = c[0] + kappa * (sd - np.sqrt(eps))
             var_h[:k_st] = var
-            if dg is not None:
-                dc = np.matmul(A, dh_s)  # (k_st, L, 2N)
-                dvar = 2.0 * np.einsum("lk,klc->kc", c[1:], dc[:, 1:])
-                dg[:k_st] = dc[:, 0] + (kappa / (2.0 * sd))[:, None] * dvar
-        h_n, dh_n = self._h(Z[1 + k_st :], None if dZ is None else dZ[1 + k_st :])
+            if grad:
+                beta = A[0] + (kappa / sd)[:, None] * (c[1:].T @ A[1:])  # (k_st, n_s)
+                w = (beta[:, :, None] * dh_s).reshape(k_st, 1, -1)  # (k_st, 1, n_s 8)
+                np.matmul(w, S[1:n_u].reshape(k_st, -1, S.shape[-1]), out=dg[:k_st, None, :])
+        h_n, dh_n = self._h(Z[1 + k_st :], grad)
         g[k_st:] = h_n
-        if dg is not None:
-            dg[k_st:] = dh_n
+        if grad:
+            np.matmul(dh_n[:, None, :], dZ[1 + k_st :], out=dg[k_st:, None, :])
         skip = self.s.h_first_node - 1  # nodes before it carry no acceleration constraint
         if skip > 0:
             g[:skip] = 0.0
             var_h[:skip] = 0.0
-            if dg is not None:
+            if grad:
                 dg[:skip] = 0.0
 
     def _residuals(self, Z: np.ndarray, ref: tuple[np.ndarray, ...]) -> np.ndarray:

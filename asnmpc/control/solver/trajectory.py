@@ -20,6 +20,8 @@ from asnmpc.vehicle.model import NU, NX, rk4_step
 from asnmpc.vehicle.params import VehicleParams
 
 UNCERTAIN_STATES = (3, 4, 5)  # v_lon, v_lat, psi_dot
+# Common-subexpression elimination: 3504 -> 3166 operations for the step with Jacobians.
+_CSE = {"cse": True}
 
 
 def step_with_jacobians(p: VehicleParams, Ts: float, name: str = "step_jac") -> ca.Function:
@@ -27,14 +29,14 @@ def step_with_jacobians(p: VehicleParams, Ts: float, name: str = "step_jac") -> 
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
     xn = rk4_step(x, u, p, Ts)
-    return ca.Function(name, [x, u], [xn, ca.jacobian(xn, x), ca.jacobian(xn, u)])
+    return ca.Function(name, [x, u], [xn, ca.jacobian(xn, x), ca.jacobian(xn, u)], _CSE)
 
 
 def step_only(p: VehicleParams, Ts: float, name: str = "step_val") -> ca.Function:
     """(x, u) -> (x_next, 0, 0): the same RK4 step without Jacobians, for value-only rollouts."""
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
-    return ca.Function(name, [x, u], [rk4_step(x, u, p, Ts), ca.SX.zeros(NX, NX), ca.SX.zeros(NX, NU)])
+    return ca.Function(name, [x, u], [rk4_step(x, u, p, Ts), ca.SX.zeros(NX, NX), ca.SX.zeros(NX, NU)], _CSE)
 
 
 def trajectory_function(p: VehicleParams, Ts: float, N: int, w: np.ndarray | None, A0: np.ndarray | None, name: str,
