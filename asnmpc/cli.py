@@ -233,10 +233,12 @@ def bench(
     out: Optional[Path] = typer.Option(None, help="Also write the table to this CSV file."),
     rl: bool = typer.Option(False, "--rl", help="Instead: RL environment steps/s and MPC calls/s with 1 and 2 workers."),
     rl_steps: int = typer.Option(40, help="Environment steps per row with --rl."),
+    quality: bool = typer.Option(False, "--quality", help="Instead: the SNMPC's tracking on the real TUM Monteblanco line against the targets."),
+    line_dir: Path = typer.Option(Path("../shared/tracks/tum-control"), help="Folder with the TUM-CONTROL files for --quality."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """Time the NMPC and the SNMPC (N_u = 5, 25, 38) in closed loop on monteblanco under the paper noise,
-    or with --rl the RL environment's throughput."""
+    with --rl the RL environment's throughput, or with --quality the closed-loop quality on a real line."""
     import sys as _sys
 
     from rich.progress import Progress
@@ -249,6 +251,9 @@ def bench(
 
     if calls < 1 or warmup < 0:
         raise UserError("--calls must be >= 1 and --warmup >= 0")
+    if quality:
+        _bench_quality(line_dir, out, overrides or [])
+        return
     cfg, node, ov = _compose({}, ["track=monteblanco", "disturbance=paper", "controller=snmpc", *(overrides or [])])
     with run_folder(runs_root(cfg), "bench", cfg.track.name, cfg.tag) as rf:
         write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": cfg.seed}, _sys.argv))
@@ -263,6 +268,41 @@ def bench(
         if out is not None:
             write_atomic(out, lambda p: table.to_csv(p, index=False))
     console.print(_table("RL environment throughput" if rl else "bench (ms per controller call)", table.to_dict("records")))
+    console.print(f"run folder: {rf.final}")
+
+
+def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) -> None:
+    """``asnmpc bench --quality``: import the TUM line into the run folder, run both cases, print and write the table."""
+    import sys as _sys
+
+    from rich.progress import Progress
+
+    from asnmpc.atomic import write_atomic
+    from asnmpc.experiments.bench import QUALITY_CASES, QUALITY_OVERRIDES, TUM_LINE_FILES, run_quality
+    from asnmpc.experiments.build import planning_ggv, runs_root
+    from asnmpc.experiments.config import to_yaml
+    from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
+    from asnmpc.track.library import TrackLibrary
+
+    files = [line_dir / f for f in TUM_LINE_FILES]
+    missing = [str(f) for f in files if not f.is_file()]
+    if missing:
+        raise UserError(f"--line-dir {line_dir}: expected the TUM-CONTROL files {', '.join(TUM_LINE_FILES)}; missing {', '.join(missing)}")
+    base, node, ov = _compose({}, [*QUALITY_OVERRIDES, *overrides])
+    with run_folder(runs_root(base), "bench", "mb_real", "quality") as rf:
+        track_file = TrackLibrary(rf.path / "tracks").import_file(files[0], "mb_real", planning_ggv(base), files[1])
+        cases = []
+        for case in QUALITY_CASES:
+            cfg, _, _ = _compose({}, [*QUALITY_OVERRIDES, f"track.name={track_file}", f"disturbance={case[0]}", *overrides])
+            cases.append((cfg, case))
+        write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": base.seed}, _sys.argv))
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("quality runs", total=len(cases))
+            table = run_quality(cases, on_row=lambda r: bar.advance(task))
+        write_atomic(rf.path / "quality.csv", lambda p: table.to_csv(p, index=False))
+        if out is not None:
+            write_atomic(out, lambda p: table.to_csv(p, index=False))
+    console.print(_table("closed-loop quality on the real Monteblanco line (SNMPC, kappa 0.42, N_u 25)", table.to_dict("records")))
     console.print(f"run folder: {rf.final}")
 
 

@@ -121,3 +121,18 @@ def test_run_folders_claimed_at_once_are_distinct(tmp_path):
         folders = pool.starmap(persistent_run_folder, [(tmp_path, "simulate", "modena")] * 8)
     assert len(set(folders)) == 8 and all(f.is_dir() for f in folders)
     assert sorted(p.name for p in (tmp_path / "simulate").iterdir()) == sorted(f.name for f in folders)
+
+
+def test_bench_quality_imports_the_line_into_its_run_folder(shared_dir, tmp_path):
+    r = run_cli("bench", "--quality", "--line-dir", str(shared_dir), "sim.duration_s=1", f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "bench").iterdir()
+    table = pd.read_csv(folder / "quality.csv")
+    assert list(table.disturbance) == ["none", "quality"] and (table.max_abs_e_lat_m >= 0).all()
+    assert (folder / "tracks" / "mb_real.yaml").is_file() and (folder / "config.yaml").is_file()
+
+
+def test_bench_quality_without_the_line_files_is_one_error_line(tmp_path):
+    r = run_cli("bench", "--quality", "--line-dir", str(tmp_path / "nowhere"), f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 2 and "track_monteblanco.json" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "bench").exists()

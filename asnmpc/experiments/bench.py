@@ -101,3 +101,39 @@ def run_rl_bench(cfg: AppConfig, steps: int, on_row=None) -> pd.DataFrame:
         if on_row is not None:
             on_row(rows[-1])
     return pd.DataFrame(rows, columns=RL_COLUMNS)
+
+
+# Closed-loop quality on a real race line (issue: SNMPC, "Closed-loop quality"): the SNMPC at kappa 0.42
+# and N_u 25 assuming sigma_w = [0.8, 0.35, 0.035], without noise and under the fixed ``quality`` noise.
+QUALITY_OVERRIDES = ["controller=snmpc", "controller.sigma_assumption=fixed", "controller.mpc.sigma_w=[0.8,0.35,0.035]",
+                     "controller.mpc.kappa=0.42", "controller.mpc.n_u=25"]
+# (disturbance preset, target max |e_lat| m, target RMS m, the authors' max and RMS m)
+QUALITY_CASES = (("none", 0.8, 0.2, 0.76, 0.19), ("quality", 0.9, None, 0.72, 0.22))
+QUALITY_COLUMNS = ["disturbance", "max_abs_e_lat_m", "rms_e_lat_m", "target_max_m", "target_rms_m", "authors_max_m", "authors_rms_m",
+                   "failed_calls", "met", "lap_time_s", "wall_s"]
+TUM_LINE_FILES = ("track_monteblanco.json", "reftraj_monteblanco_edgar.json")
+
+
+def quality_row(cfg: AppConfig, target_max: float, target_rms: float | None, authors: tuple[float, float]) -> dict:
+    """One closed-loop run of ``cfg`` (a quality case) and its figures against the targets."""
+    controller = Mpc(cfg.vehicle, dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt), cache_dir(cfg) / "solvers", stochastic=True)
+    loop = ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle)
+    t0 = time.perf_counter()
+    s = loop.run().summary
+    failed = int(sum(s[f"calls_{k}"] for k in ("qp_failure", "nan", "infeasible")))
+    met = s["max_abs_e_lat_m"] <= target_max and (target_rms is None or s["rms_e_lat_m"] <= target_rms) and failed == 0
+    return {
+        "disturbance": cfg.disturbance.name, "max_abs_e_lat_m": s["max_abs_e_lat_m"], "rms_e_lat_m": s["rms_e_lat_m"],
+        "target_max_m": target_max, "target_rms_m": target_rms, "authors_max_m": authors[0], "authors_rms_m": authors[1],
+        "failed_calls": failed, "met": bool(met), "lap_time_s": s["lap_time_s"], "wall_s": time.perf_counter() - t0,
+    }
+
+
+def run_quality(cases: list[tuple[AppConfig, tuple]], on_row=None) -> pd.DataFrame:
+    """``cases``: (config, (disturbance, target max, target RMS, authors' max, authors' RMS)) pairs."""
+    rows = []
+    for cfg, (_, target_max, target_rms, a_max, a_rms) in cases:
+        rows.append(quality_row(cfg, target_max, target_rms, (a_max, a_rms)))
+        if on_row is not None:
+            on_row(rows[-1])
+    return pd.DataFrame(rows, columns=QUALITY_COLUMNS)
