@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from asnmpc.control.mpc import Mpc
-from asnmpc.experiments.build import build_noise, build_plant, build_track, cache_dir, sigma_listener
+from asnmpc.experiments.build import build_controller, build_noise, build_plant, build_track, cache_dir, sigma_listener
 from asnmpc.experiments.config import AppConfig
 from asnmpc.sim.simulator import ClosedLoop
 
@@ -116,7 +116,7 @@ TUM_LINE_FILES = ("track_monteblanco.json", "reftraj_monteblanco_edgar.json")
 
 def quality_row(cfg: AppConfig, target_max: float, target_rms: float | None, authors: tuple[float, float]) -> dict:
     """One closed-loop run of ``cfg`` (a quality case) and its figures against the targets."""
-    controller = Mpc(cfg.vehicle, dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt), cache_dir(cfg) / "solvers", stochastic=True)
+    controller = build_controller(cfg)
     loop = ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle)
     t0 = time.perf_counter()
     s = loop.run().summary
