@@ -68,6 +68,7 @@ sim:
   h_tolerance: 0.02
   start_s: 0.0
   stop_at_lap: false
+  retime_reference: true
   plant: {}
 controller:
   name: snmpc
@@ -141,7 +142,7 @@ ppo:
   checkpoint_every: 1000
   eval_every: 2000
 paths:
-  runs_dir: /root/asnmpc-train
+  runs_dir: /root/asnmpc-train3
   tracks_dir: ''
   cache_dir: ''
 seed: 0
