@@ -7,7 +7,10 @@ simulator's plant; each passes its own ``VehicleParams`` (model mismatch is a di
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import casadi as ca
+import numpy as np
 
 from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.params import Tyre, VehicleParams
@@ -18,6 +21,7 @@ STATE_NAMES = ("x_pos", "y_pos", "psi", "v_lon", "v_lat", "psi_dot", "delta_f", 
 INPUT_NAMES = ("jerk", "omega_f")
 
 _G_CLIP = 0.98
+Speed = ca.SX | ca.MX | np.ndarray | float  # the resistance helpers serve the casadi model and numpy alike
 
 
 def _pacejka(t: Tyre, alpha: ca.SX) -> ca.SX:
@@ -32,29 +36,29 @@ def _combined_slip_factor(F_x: ca.SX, F_z: float, C: float) -> ca.SX:
     return ca.sqrt(1.0 - G**2)
 
 
-def rolling_coefficient(v):
+def rolling_coefficient(v: Speed) -> Speed:
     """Rolling-resistance coefficient f_r (-) at speed ``v`` (m/s); casadi or numpy."""
     v_100kmh = 3.6 * v / 100.0
     return 0.009 + 0.002 * v_100kmh + 0.0003 * v_100kmh**4
 
 
-def drag_force(v_lon, p: VehicleParams):
+def drag_force(v_lon: Speed, p: VehicleParams) -> Speed:
     """Aerodynamic drag (N) at longitudinal speed ``v_lon`` (m/s); casadi or numpy."""
     return 0.5 * p.rho * p.S * p.c_d * v_lon**2
 
 
-def resistance_deceleration(v, p: VehicleParams):
+def resistance_deceleration(v: Speed, p: VehicleParams) -> Speed:
     """Deceleration (m/s^2, >= 0) from rolling resistance and drag when driving straight at ``v`` (m/s):
     what the ggv's a leaves as net acceleration is a minus this."""
     return rolling_coefficient(v) * p.g + drag_force(v, p) / p.m
 
 
-def net_acceleration_max(p: VehicleParams):
+def net_acceleration_max(p: VehicleParams) -> Callable[[np.ndarray], np.ndarray]:
     """v (m/s) -> the net longitudinal acceleration (m/s^2) the vehicle reaches driving straight at v: the
     ggv's accelerating limit on a minus rolling resistance and drag."""
     ggv = Ggv(p.ggv)
 
-    def a_max(v):
+    def a_max(v: np.ndarray) -> np.ndarray:
         return ggv.ax_max(v) - resistance_deceleration(v, p)
 
     return a_max
