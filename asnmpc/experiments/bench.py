@@ -9,9 +9,8 @@ import numpy as np
 import pandas as pd
 
 from asnmpc.control.mpc import Mpc
-from asnmpc.experiments.build import build_controller, build_noise, build_plant, build_track, cache_dir, sigma_listener
+from asnmpc.experiments.build import build_controller, build_loop, cache_dir
 from asnmpc.experiments.config import AppConfig
-from asnmpc.sim.simulator import ClosedLoop
 
 COLUMNS = ["controller", "n_u", "kappa", "calls", "median_ms", "p95_ms", "p99_ms", "max_ms", "eval_ms", "qp_ms", "lap_wall_s", "build_s", "stop_reason"]
 LAP_S = 110.0
@@ -31,7 +30,7 @@ def bench_row(cfg: AppConfig, controller: str, n_u: int, kappa: float, calls: in
     mpc = Mpc(cfg.vehicle, settings, cache_dir(cfg) / "solvers", stochastic=(controller == "snmpc"))
     build_s = time.perf_counter() - t0
     c = dataclasses.replace(c, controller=dataclasses.replace(cfg.controller, name=controller))
-    loop = ClosedLoop(build_track(c), build_plant(c), mpc, c.sim, build_noise(c, c.seed), sigma_listener(c, mpc), c.vehicle)
+    loop = build_loop(c, mpc)
     t0 = time.perf_counter()
     res = loop.run()
     wall = time.perf_counter() - t0
@@ -117,7 +116,7 @@ TUM_LINE_FILES = ("track_monteblanco.json", "reftraj_monteblanco_edgar.json")
 def quality_row(cfg: AppConfig, target_max: float, target_rms: float | None, authors: tuple[float, float]) -> dict:
     """One closed-loop run of ``cfg`` (a quality case) and its figures against the targets."""
     controller = build_controller(cfg)
-    loop = ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle)
+    loop = build_loop(cfg, controller)
     t0 = time.perf_counter()
     s = loop.run().summary
     failed = int(sum(s[f"calls_{k}"] for k in ("qp_failure", "nan", "infeasible")))

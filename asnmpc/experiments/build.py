@@ -12,6 +12,7 @@ from asnmpc.control.mpc import Mpc
 from asnmpc.errors import UserError
 from asnmpc.paths import REPO_ROOT, cache_home, data_home
 from asnmpc.sim.disturbance import NoiseProcess, SigmaRanges
+from asnmpc.sim.simulator import ClosedLoop
 from asnmpc.track.library import TrackLibrary
 from asnmpc.track.track import Track
 from asnmpc.vehicle.ggv import Ggv
@@ -101,3 +102,9 @@ def sigma_listener(cfg: AppConfig, controller: Controller):
     if not isinstance(controller, Mpc) or not controller.stochastic or cfg.controller.sigma_assumption != "accurate":
         return None
     return lambda sig: controller.set_params(sigma=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
+
+
+def build_loop(cfg: AppConfig, controller: Controller) -> ClosedLoop:
+    """The closed loop of ``cfg`` around ``controller``: its track, plant and noise, the sigma hook, and
+    the planner re-timing for the config's (nominal) vehicle."""
+    return ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle)

@@ -17,12 +17,11 @@ import yaml
 
 from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
-from asnmpc.experiments.build import build_controller, build_noise, build_plant, build_track, sigma_listener
+from asnmpc.experiments.build import build_controller, build_loop, build_track
 from asnmpc.experiments.config import compose_config, to_yaml
 from asnmpc.experiments.rl_env import build_env
 from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
-from asnmpc.sim.simulator import ClosedLoop
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 SCENARIOS = ("nominal", "accurate", "inaccurate", "feasibility")
@@ -140,7 +139,7 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
     (cfg, node), policy = job_config(job, base)
     if job.controller == "nmpc":
         controller = build_controller(cfg)
-        loop = ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle)
+        loop = build_loop(cfg, controller)
         result = loop.run()
     else:
         cfg = _eval_cfg(cfg)
