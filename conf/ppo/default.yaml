@@ -1,5 +1,5 @@
 # A preset sized for a 2-core machine; the paper's hyperparameters otherwise. 8,192 steps: the shipped
-# agents' training (about 17 min alone with 2 workers); the `both` agent beats sSNMPC on monteblanco by 19 %.
+# agents' training (about 17 min alone with 2 workers; see the README for what they gain).
 name: default
 learning_rate: 7.0e-4
 n_steps: 512
