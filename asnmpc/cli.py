@@ -132,7 +132,7 @@ def simulate(
 @app.command("eval")
 def eval_(
     track: list[str] = typer.Option(["modena"], help="Track(s); repeat the option for several."),
-    scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, feasibility (repeatable)."),
+    scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, inaccurate-low, inaccurate-high, feasibility (repeatable)."),
     controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help="nmpc, ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph (repeatable)."),
     seeds: int = typer.Option(5, help="Seeds per job; every controller faces the same noise for a seed."),
     policy: Optional[Path] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents)."),
@@ -170,7 +170,7 @@ def ablate(
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """The paper's study: controllers x {nominal, accurate, inaccurate} x {monteblanco, modena, lvms} x seeds,
-    plus the feasibility scenario on monteblanco; tables, plots and report.md beside the paper's numbers."""
+    plus the feasibility, inaccurate-low and inaccurate-high scenarios on monteblanco; tables, plots and report.md beside the paper's numbers."""
     from asnmpc.experiments.evaluate import evaluate, plan
     from asnmpc.experiments.report import write_report
 
@@ -197,7 +197,8 @@ def ablate(
         tuned = best_static(table)
         console.print(f"best static pair on monteblanco (accurate): {tuned} (grid in {folder})")
         controllers.append(tuned)
-    jobs = plan(controllers, scenarios, tracks, n_seeds, None) + plan(controllers, ["feasibility"], ["monteblanco"], n_seeds, None)
+    extra = ["feasibility"] if quick else ["feasibility", "inaccurate-low", "inaccurate-high"]
+    jobs = plan(controllers, scenarios, tracks, n_seeds, None) + plan(controllers, extra, ["monteblanco"], n_seeds, None)
     folder, runs, summary = evaluate(jobs, base, "ablate", resume, executor, workers, address)
     report = write_report(folder, runs, summary)
     cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "infeasible_calls", "laps_completed", "early_stops", "improvement_max_e_lat_pct"]
@@ -277,8 +278,11 @@ def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) ->
 
     from rich.progress import Progress
 
-    from asnmpc.atomic import write_atomic
-    from asnmpc.experiments.bench import QUALITY_CASES, QUALITY_OVERRIDES, TUM_LINE_FILES, run_quality
+    import json
+
+    from asnmpc.atomic import write_atomic, write_text_atomic
+    from asnmpc.experiments.bench import (QUALITY_CASES, QUALITY_OVERRIDES, ROBUST_KAPPAS, ROBUST_MAX_RATIO, ROBUST_SEEDS, TUM_LINE_FILES,
+                                          robustification_verdict, run_quality, run_robustification)
     from asnmpc.experiments.build import planning_ggv, runs_root
     from asnmpc.experiments.config import to_yaml
     from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
@@ -296,13 +300,27 @@ def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) ->
             cfg, _, _ = _compose({}, [*QUALITY_OVERRIDES, f"track.name={track_file}", f"disturbance={case[0]}", *overrides])
             cases.append((cfg, case))
         write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": base.seed}, _sys.argv))
+        robust = []
+        for kappa in ROBUST_KAPPAS:
+            for seed in ROBUST_SEEDS:
+                cfg, _, _ = _compose({}, [*QUALITY_OVERRIDES, f"track.name={track_file}", "disturbance=quality", f"controller.mpc.kappa={kappa}",
+                                          f"seed={seed}", *overrides])
+                robust.append((kappa, seed, cfg))
+        write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": base.seed, "robustification_seeds": list(ROBUST_SEEDS)}, _sys.argv))
         with Progress(console=console, transient=True) as bar:
-            task = bar.add_task("quality runs", total=len(cases))
+            task = bar.add_task("quality runs", total=len(cases) + len(robust))
             table = run_quality(cases, on_row=lambda r: bar.advance(task))
+            rob = run_robustification(robust, on_row=lambda r: bar.advance(task))
+        verdict = robustification_verdict(rob)
         write_atomic(rf.path / "quality.csv", lambda p: table.to_csv(p, index=False))
+        write_atomic(rf.path / "robustification.csv", lambda p: rob.to_csv(p, index=False))
+        write_text_atomic(rf.path / "robustification.json", json.dumps(verdict, indent=2))
         if out is not None:
             write_atomic(out, lambda p: table.to_csv(p, index=False))
     console.print(_table("closed-loop quality on the real Monteblanco line (SNMPC, kappa 0.42, N_u 25)", table.to_dict("records")))
+    console.print(_table("robustification under the quality noise (same noise at both kappa)", rob.to_dict("records")))
+    console.print(_table(f"kappa {verdict['kappa_high']} against {verdict['kappa_low']}: max |e_lat| ratio <= {ROBUST_MAX_RATIO} and fewer steps with h > 1",
+                         [verdict]))
     console.print(f"run folder: {rf.final}")
 
 

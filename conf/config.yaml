@@ -5,7 +5,7 @@ defaults:
   - track: monteblanco
   - vehicle: edgar
   - disturbance: none
-  - sim: default
+  - sim: paper
   - controller: baseline
   - adapt: both
   - ppo: default

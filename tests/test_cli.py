@@ -54,6 +54,12 @@ def test_simulate_writes_a_run_folder(tmp_path):
         (["simulate", "--disturbance", "paper", "disturbance.sigma.v_lon=[-1,0.5]"], "below zero"),
         (["simulate", "--disturbance", "storm"], "storm"),
         (["tracks", "import", "/nonexistent/track.json", "--name", "x"], "not found"),
+        (["simulate", "sim.actuation=torque"], "sim.actuation"),
+        (["simulate", "sim.reference=spline"], "sim.reference"),
+        (["simulate", "sim.reference_from=gps"], "sim.reference_from"),
+        (["simulate", "sim.estimate_window.psi=0"], "sim.estimate_window.psi"),
+        (["simulate", "+sim.estimate_window.speed=2"], "unknown states"),
+        (["simulate", "sim=fast"], "fast"),
     ],
 )
 def test_user_errors_are_one_line(tmp_path, args, needle):
@@ -79,7 +85,8 @@ def test_simulate_snmpc_under_paper_noise(tmp_path):
 
 @pytest.mark.parametrize(
     "override, needle",
-    [("controller.mpc.kappa=-1", "kappa"), ("controller.mpc.n_u=40", "n_u"), ("controller.mpc.sigma_w=[0.1,-1,0]", "sigma_w"), ("controller.sigma_assumption=magic", "sigma_assumption")],
+    [("controller.mpc.kappa=-1", "kappa"), ("controller.mpc.n_u=40", "n_u"), ("controller.mpc.sigma_w=[0.1,-1,0]", "sigma_w"), ("controller.sigma_assumption=magic", "sigma_assumption"),
+     ("controller.mpc.pce_points=sobol", "pce_points")],
 )
 def test_bad_snmpc_parameters_are_one_line(tmp_path, override, needle):
     r = run_cli("simulate", "--controller", "snmpc", override, "sim.duration_s=1", f"paths.runs_dir={tmp_path}")

@@ -113,10 +113,10 @@ def test_observation_is_invariant_to_a_rigid_motion_of_the_map():
     moved = Track("oval_moved", c * t.x - s * t.y + shift[0], s * t.x + c * t.y + shift[1], t.v_ref, t.w_left, t.w_right)
     env_b.track = moved
     env_b.loop.track = moved
+    from asnmpc.sim.simulator import make_planner
     from asnmpc.track.projection import Projector
-    from asnmpc.track.reference import Planner
 
-    env_b.loop.planner = Planner(moved, *env_b.loop.controller.horizon, env_a.loop.planner.a_max)
+    env_b.loop.planner = make_planner(moved, env_b.loop.cfg, *env_b.loop.controller.horizon, env_b.loop.plant)
     env_b.loop.truth_projector = Projector(moved)
     oa, _ = env_a.reset(seed=3)
     ob, _ = env_b.reset(seed=3)

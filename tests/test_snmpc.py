@@ -88,28 +88,32 @@ def test_nmpc_jacobian_matches_finite_differences(rti_n, corner):
     assert err_z < 1e-6 and err_g < 1e-6
 
 
-def test_blended_ggv_limit_is_never_looser_and_exact_outside_its_band(rti_s):
+def test_controller_h_is_the_ggv_table_with_braking_at_the_high_speed_limit(rti_s):
+    """The controller's h against Ggv.h of the vehicle's table with the braking limit at its high-speed
+    value everywhere (the authors' choice); the gradient against central differences."""
+    import dataclasses
+
     from asnmpc.vehicle.ggv import Ggv
 
     rng = np.random.default_rng(3)
     X = np.zeros((4000, 8))
-    X[:, 3] = rng.uniform(5.0, 20.0, 4000)  # v_lon across v_switch = 11.11 m/s
+    X[:, 3] = rng.uniform(5.0, 20.0, 4000)  # v_lon across the 11.11-12 m/s band
     X[:, 5] = rng.uniform(-0.5, 0.5, 4000)
     X[:, 7] = rng.uniform(-4.5, 3.0, 4000)
     h, dh = rti_s._h(X, grad=True)
     v, a = X[:, 3], X[:, 7]
-    h_true = Ggv(rti_s.vehicle.ggv).h(a, v * X[:, 5], v)
-    v_sw, band = rti_s.vehicle.ggv.v_switch_mps, rti_s.s.ggv_blend_mps
-    assert np.all(h >= h_true - 1e-12)
-    outside = (v <= v_sw - band) | (v >= v_sw)
-    assert np.allclose(h[outside], h_true[outside], rtol=1e-12) and not np.allclose(h[~outside], h_true[~outside])
+    g = rti_s.vehicle.ggv
+    table = Ggv(dataclasses.replace(g, ax_min_low_mps2=g.ax_min_high_mps2))
+    assert np.allclose(h, table.h(a, v * X[:, 5], v), rtol=1e-12)
+    band = (v > g.v_switch_mps) & (v < g.v_switch_high_mps)
+    assert band.sum() > 100
     eps = 1e-6
     for i in (3, 5, 7):
         e = np.zeros(8)
         e[i] = eps
         fd = (rti_s._h(X + e)[0] - rti_s._h(X - e)[0]) / (2 * eps)
-        same_sign = np.sign(a + e[7]) == np.sign(a - e[7])
-        assert np.allclose(fd[same_sign], dh[same_sign, i], atol=1e-6)
+        smooth = (np.sign(a + e[7]) == np.sign(a - e[7])) & (np.abs(v - g.v_switch_mps) > 2 * eps) & (np.abs(v - g.v_switch_high_mps) > 2 * eps)
+        assert np.allclose(fd[smooth], dh[smooth, i], atol=1e-6)
 
 
 def test_sigma_zero_gives_the_nmpc(rti_s, rti_n, corner):

@@ -1,7 +1,7 @@
 """Polynomial Chaos Expansion for the SNMPC: sample points, Hermite basis and the projection matrix.
 
 Samples w_i of a d-dimensional standard normal are Hammersley points mapped through the inverse normal
-CDF. The basis is the normalised probabilists' Hermite polynomials He_n(w)/sqrt(n!) of total degree
+CDF (``hammersley_normal``). The basis is the normalised probabilists' Hermite polynomials He_n(w)/sqrt(n!) of total degree
 <= p (orthonormal under N(0, I)). With Phi_ik = phi_k(w_i), the least-squares projection A = pinv(Phi)
 gives coefficients c = A f(w) of any function sampled at the points: E[f] = c_0, Var[f] = sum_{k>=1} c_k^2.
 """
@@ -16,17 +16,29 @@ import numpy as np
 from numpy.polynomial import hermite_e
 from scipy.stats import norm, qmc
 
+from asnmpc.errors import UserError
 
-def hammersley_normal(n: int, d: int) -> np.ndarray:
-    """n Hammersley points in d dimensions (first coordinate (i + 1/2)/n, the rest radical inverses in
-    the first primes, from i = 1), mapped to a standard normal. Shape (n, d)."""
-    first = (np.arange(n) + 0.5) / n
+
+POINT_SETS = ("hammersley", "hammersley-midpoint")
+
+
+def hammersley_normal(n: int, d: int, points: str = "hammersley") -> np.ndarray:
+    """n Hammersley points in d dimensions mapped to a standard normal, shape (n, d).
+
+    ``hammersley`` (the authors' set): the first d - 1 coordinates are the radical inverses in the first
+    primes (2, 3, ...) of the indices 4..n+3, the last is the grid (i + 1)/(n + 1), i = 0..n-1.
+    ``hammersley-midpoint``: the first coordinate is (i + 1/2)/n, the rest the radical inverses of
+    1..n. The authors' set is better conditioned (Phi's condition number 15 against 59 for n = 10, d = 3,
+    degree 2), so an interpolating PCE inflates the variance of a non-polynomial function less.
+    """
+    if points not in POINT_SETS:
+        raise UserError(f"controller.mpc.pce_points: expected one of {', '.join(POINT_SETS)}, got '{points}'")
+    grid, skip = ((np.arange(n) + 1.0) / (n + 1), 4) if points == "hammersley" else ((np.arange(n) + 0.5) / n, 1)
     if d == 1:
-        u = first[:, None]
-    else:
-        halton = qmc.Halton(d=d - 1, scramble=False)
-        halton.fast_forward(1)  # skip the origin, which maps to -inf
-        u = np.column_stack([first, halton.random(n)])
+        return norm.ppf(grid[:, None])
+    halton = qmc.Halton(d=d - 1, scramble=False)
+    halton.fast_forward(skip)  # index 0 is the origin, which maps to -inf
+    u = np.column_stack([halton.random(n), grid]) if points == "hammersley" else np.column_stack([grid, halton.random(n)])
     return norm.ppf(u)
 
 
@@ -58,8 +70,8 @@ class Pce:
     indices: tuple[tuple[int, ...], ...]
 
     @classmethod
-    def build(cls, n_samples: int = 10, dim: int = 3, degree: int = 2) -> "Pce":
-        w = hammersley_normal(n_samples, dim)
+    def build(cls, n_samples: int = 10, dim: int = 3, degree: int = 2, points: str = "hammersley") -> "Pce":
+        w = hammersley_normal(n_samples, dim, points)
         idx = multi_indices(dim, degree)
         A = np.linalg.pinv(hermite_basis(w, idx))
         return cls(w=w, A=A, indices=tuple(idx))

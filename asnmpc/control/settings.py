@@ -23,14 +23,15 @@ class MpcSettings:
     terminal_factor: float = 12.5
     slack_l1: float = 106.7
     slack_l2: float = 9.9
-    ggv_blend_mps: float = 2.0  # m/s below v_switch over which the ggv's speed switch is blended (0: hard)
+    brake_at_high_limit: bool = True  # brake against the ggv's high-speed limit at every speed (the authors': 3.5 m/s^2)
     h_first_node: int = 1  # first node that carries the (robustified) acceleration constraint
     n_samples: int = 10
+    pce_points: str = "hammersley"  # the authors' set; or hammersley-midpoint (see control.pce)
     pce_degree: int = 2
     var_eps: float = 1e-6  # under the square root of Var[h]
     kappa: float = 0.42  # run-time default
     n_u: int = 25  # run-time default: T_u = 2 s
-    sigma_w: list[float] = field(default_factory=lambda: [0.75, 0.75, 0.06])  # assumed std of v_lon, v_lat, psi_dot
+    sigma_w: list[float] = field(default_factory=lambda: [0.8, 0.35, 0.035])  # assumed std of v_lon, v_lat, psi_dot (the authors' default)
     # Slack on the robustified constraint (nodes >= infeasible_from_node) that counts as infeasible. Measured
     # under the ``paper`` noise on monteblanco (kappa 0.42, N_u 25, 5500 calls): p99 0.11, p99.9 0.19, max 0.43.
     infeasible_slack_tol: float = 0.5

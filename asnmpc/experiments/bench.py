@@ -102,29 +102,48 @@ def run_rl_bench(cfg: AppConfig, steps: int, on_row=None) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=RL_COLUMNS)
 
 
-# Closed-loop quality on a real race line (issue: SNMPC, "Closed-loop quality"): the SNMPC at kappa 0.42
-# and N_u 25 assuming sigma_w = [0.8, 0.35, 0.035], without noise and under the fixed ``quality`` noise.
+# Closed-loop quality on a real race line (issue: SNMPC, "Closed-loop quality"; issue: the authors' closed
+# loop): the SNMPC at kappa 0.42 and N_u 25 assuming sigma_w = [0.8, 0.35, 0.035], without noise and under
+# the fixed ``quality`` noise.
 QUALITY_OVERRIDES = ["controller=snmpc", "controller.sigma_assumption=fixed", "controller.mpc.sigma_w=[0.8,0.35,0.035]",
                      "controller.mpc.kappa=0.42", "controller.mpc.n_u=25"]
 # (disturbance preset, target max |e_lat| m, target RMS m, the authors' max and RMS m)
-QUALITY_CASES = (("none", 0.8, 0.2, 0.76, 0.19), ("quality", 0.9, None, 0.72, 0.22))
+QUALITY_CASES = (("none", 0.8, 0.2, 0.76, 0.19), ("quality", 0.8, 0.25, 0.72, 0.22))
 QUALITY_COLUMNS = ["disturbance", "max_abs_e_lat_m", "rms_e_lat_m", "target_max_m", "target_rms_m", "authors_max_m", "authors_rms_m",
-                   "failed_calls", "met", "lap_time_s", "wall_s"]
+                   "failed_calls", "steps_h_above_1", "met", "lap_time_s", "wall_s"]
 TUM_LINE_FILES = ("track_monteblanco.json", "reftraj_monteblanco_edgar.json")
+# Robustification under the ``quality`` noise: kappa 0.42 against 0.03 on the same seeds (common noise).
+# The authors' SNMPC, run on this line: max |e_lat| 0.70 against 0.73 m, 17.5 against 27 of 5,500 steps
+# with the true h above 1 (mean of seeds 1 and 2). Target: kappa 0.42 costs at most 10 % of max |e_lat|
+# and has fewer steps with h > 1.
+ROBUST_SEEDS = (1, 2)
+ROBUST_KAPPAS = (0.03, 0.42)
+ROBUST_MAX_RATIO = 1.10
+ROBUST_COLUMNS = ["kappa", "seed", "max_abs_e_lat_m", "rms_e_lat_m", "steps_h_above_1", "failed_calls"]
+
+
+def _run_figures(cfg: AppConfig) -> dict:
+    """One closed-loop run of ``cfg``: its summary with the failed calls and the steps with the true h above 1."""
+    controller = build_controller(cfg)
+    loop = build_loop(cfg, controller)
+    t0 = time.perf_counter()
+    res = loop.run()
+    s = dict(res.summary)
+    s["failed_calls"] = int(sum(s[f"calls_{k}"] for k in ("qp_failure", "nan", "infeasible")))
+    s["steps_h_above_1"] = int((res.log["h"] > 1.0).sum())
+    s["wall_s"] = time.perf_counter() - t0
+    return s
 
 
 def quality_row(cfg: AppConfig, target_max: float, target_rms: float | None, authors: tuple[float, float]) -> dict:
     """One closed-loop run of ``cfg`` (a quality case) and its figures against the targets."""
-    controller = build_controller(cfg)
-    loop = build_loop(cfg, controller)
-    t0 = time.perf_counter()
-    s = loop.run().summary
-    failed = int(sum(s[f"calls_{k}"] for k in ("qp_failure", "nan", "infeasible")))
-    met = s["max_abs_e_lat_m"] <= target_max and (target_rms is None or s["rms_e_lat_m"] <= target_rms) and failed == 0
+    s = _run_figures(cfg)
+    met = s["max_abs_e_lat_m"] <= target_max and (target_rms is None or s["rms_e_lat_m"] <= target_rms) and s["failed_calls"] == 0
     return {
         "disturbance": cfg.disturbance.name, "max_abs_e_lat_m": s["max_abs_e_lat_m"], "rms_e_lat_m": s["rms_e_lat_m"],
         "target_max_m": target_max, "target_rms_m": target_rms, "authors_max_m": authors[0], "authors_rms_m": authors[1],
-        "failed_calls": failed, "met": bool(met), "lap_time_s": s["lap_time_s"], "wall_s": time.perf_counter() - t0,
+        "failed_calls": s["failed_calls"], "steps_h_above_1": s["steps_h_above_1"], "met": bool(met), "lap_time_s": s["lap_time_s"],
+        "wall_s": s["wall_s"],
     }
 
 
@@ -136,3 +155,24 @@ def run_quality(cases: list[tuple[AppConfig, tuple]], on_row=None) -> pd.DataFra
         if on_row is not None:
             on_row(rows[-1])
     return pd.DataFrame(rows, columns=QUALITY_COLUMNS)
+
+
+def run_robustification(cfgs: list[tuple[float, int, AppConfig]], on_row=None) -> pd.DataFrame:
+    """``cfgs``: (kappa, seed, config) triples; one row per run."""
+    rows = []
+    for kappa, seed, cfg in cfgs:
+        s = _run_figures(cfg)
+        rows.append({"kappa": kappa, "seed": seed, **{k: s[k] for k in ROBUST_COLUMNS[2:]}})
+        if on_row is not None:
+            on_row(rows[-1])
+    return pd.DataFrame(rows, columns=ROBUST_COLUMNS)
+
+
+def robustification_verdict(table: pd.DataFrame) -> dict:
+    """Means over the seeds at the lower and the higher kappa, their ratio and whether the target holds."""
+    lo, hi = min(table.kappa), max(table.kappa)
+    m = table.groupby("kappa")[["max_abs_e_lat_m", "rms_e_lat_m", "steps_h_above_1"]].mean()
+    ratio = float(m.loc[hi, "max_abs_e_lat_m"] / m.loc[lo, "max_abs_e_lat_m"])
+    fewer = bool(m.loc[hi, "steps_h_above_1"] < m.loc[lo, "steps_h_above_1"])
+    return {"kappa_low": lo, "kappa_high": hi, "max_ratio": ratio, "steps_h_above_1_low": float(m.loc[lo, "steps_h_above_1"]),
+            "steps_h_above_1_high": float(m.loc[hi, "steps_h_above_1"]), "met": bool(ratio <= ROBUST_MAX_RATIO and fewer)}

@@ -55,8 +55,10 @@ class DisturbanceConfig:
 
 @dataclass
 class SimConfig(SimSettings):
-    """Loop settings plus ``plant``: vehicle parameters that differ in the simulated plant (model mismatch)."""
+    """Loop settings plus ``plant``: vehicle parameters that differ in the simulated plant (model mismatch).
+    ``name``: the preset, ``paper`` (the authors' loop) or ``strict``."""
 
+    name: str = "paper"
     plant: dict[str, float] = field(default_factory=dict)
 
 

@@ -24,7 +24,7 @@ from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
-SCENARIOS = ("nominal", "accurate", "inaccurate", "feasibility")
+SCENARIOS = ("nominal", "accurate", "inaccurate", "inaccurate-low", "inaccurate-high", "feasibility")
 # name -> (config overrides, shipped agent or None)
 CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
     "nmpc": (["controller=nmpc"], None),

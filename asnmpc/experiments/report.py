@@ -69,6 +69,10 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame) -> Pat
         ("aSNMPC vs sSNMPC, accurate, LVMS", PAPER["gain_accurate_lvms"], _gain(runs, "asnmpc", "accurate", "lvms")),
         ("aSNMPC vs sSNMPC, inaccurate, LVMS", PAPER["gain_inaccurate_lvms"], _gain(runs, "asnmpc", "inaccurate", "lvms")),
     ]
+    # Beyond the paper: the two other wrong assumptions, below and above the noise's ranges.
+    for sc in ("inaccurate-low", "inaccurate-high"):
+        rows.append((f"aSNMPC vs sSNMPC, {sc}, Monteblanco", None, _gain(runs, "asnmpc", sc, "monteblanco")))
+        rows.append((f"aSNMPC decline accurate -> {sc}, Monteblanco", None, _change(runs, "asnmpc", "monteblanco", "accurate", sc)))
     # Beyond the paper: the agent against a tuned static SNMPC (``ablate --study static-grid``).
     for tuned in sorted(c for c in set(runs.controller) if parse_static(c) is not None):
         kappa, n_u = parse_static(tuned)
@@ -80,6 +84,10 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame) -> Pat
         "",
         f"{runs['seed'].nunique()} seed(s) per job; gains are in the mean over seeds of the max lateral deviation, positive = smaller than the",
         "reference, with a paired bootstrap 95 % interval over seeds. Changes between scenarios are increases (%).",
+        "",
+        "The headline `inaccurate` scenario keeps the authors' fixed default sigma_w = [0.8, 0.35, 0.035] (v_lon, v_lat, psi_dot)",
+        "against the re-drawn paper noise: it is what their SNMPC assumes when nothing tells it the noise, and the paper names no other",
+        "values. `inaccurate-low` (half of each range's lower bound) and `inaccurate-high` (1.5 x each upper bound) bracket it.",
         "",
         "| claim | paper | ours |",
         "| --- | --- | --- |",

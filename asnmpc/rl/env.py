@@ -88,9 +88,7 @@ class AsnmpcEnv(gym.Env):
             self.mpc.set_params(sigma=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
 
     def _observation(self) -> np.ndarray:
-        loop, k = self.loop, min(self.loop.k, self.loop.n_steps - 1)
-        x = loop.x + (loop.noise.noise(k) if loop.noise is not None else 0.0)
-        ref = loop.planner.window(x[0], x[1], x[2], float(np.hypot(x[3], x[4])))
+        x, ref = self.loop.x_est, self.loop.ref  # what the controller sees at its next call
         c, s = np.cos(x[2]), np.sin(x[2])
         dx, dy = ref.x[self.ref_idx] - x[0], ref.y[self.ref_idx] - x[1]
         ego = np.column_stack([c * dx + s * dy, -s * dx + c * dy, ref.v[self.ref_idx]]).ravel()

@@ -47,6 +47,7 @@ class NoiseProcess:
 
     def __init__(self, ranges: SigmaRanges, n_steps: int, dt: float, period_s: float, seed: int) -> None:
         self.dt = dt
+        self.n_steps = n_steps
         self.period_steps = max(int(round(period_s / dt)), 1)
         n_periods = n_steps // self.period_steps + 1
         rng_sigma, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))

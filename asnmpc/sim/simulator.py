@@ -3,38 +3,55 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from asnmpc.control.base import Controller
+from asnmpc.errors import UserError
+from asnmpc.sim.actuation import Actuation
 from asnmpc.fastcall import FastCall
 from asnmpc.sim.disturbance import SIGMA_KEYS, NoiseProcess
+from asnmpc.sim.estimator import PAPER_WINDOWS, MovingAverage
 from asnmpc.sim.metrics import summarize
 from asnmpc.track.projection import Projector
-from asnmpc.track.reference import Planner
+from asnmpc.track.reference import ArcLengthPlanner, Planner
 from asnmpc.track.track import Track, interp_periodic
 from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.model import INPUT_NAMES, STATE_NAMES, net_acceleration_max, step_function
 from asnmpc.vehicle.params import VehicleParams
 
 
+REFERENCES = ("arc_length", "retimed", "timed")
+REFERENCE_FROM = ("true", "measured")
+
+
 @dataclass
 class SimSettings:
-    """Loop settings: step ``dt`` (s), RK4 ``substeps``, ``duration_s``, how far past a border counts as off
-    track (m), the tolerance on h > 1 for a violation, the start arc length (m), and whether to stop at
-    the end of the first lap; ``retime_reference``: the planner re-times the race line from the measured
-    speed (see ``Planner``)."""
+    """Loop settings: step ``dt`` (s), RK4 ``substeps`` of the plant, ``duration_s``, how far past a border
+    counts as off track (m), the tolerance on h > 1 for a violation, the start arc length (m), and
+    whether to stop at the end of the first lap. The parts of the loop around the controller:
+
+    - ``actuation``: ``planned_acceleration`` (the plant gets the plan's acceleration one T_s ahead) or
+      ``jerk`` (the plant integrates the jerk), see ``sim.actuation``;
+    - ``estimate_window``: measurements per state in the moving-average estimate (``sim.estimator``);
+    - ``reference``: the planner's window, ``arc_length`` (the authors', ``ArcLengthPlanner``),
+      ``retimed`` (re-timed from the measured speed) or ``timed`` (timed at v_ref), see ``track.reference``;
+    - ``reference_from``: whether the window starts at the ``true`` or the ``measured`` position.
+    """
 
     dt: float = 0.02
-    substeps: int = 2
+    substeps: int = 4
     duration_s: float = 110.0
     off_track_margin_m: float = 1.0
     h_tolerance: float = 0.02
     start_s: float = 0.0
     stop_at_lap: bool = False
-    retime_reference: bool = True
+    actuation: str = "planned_acceleration"
+    estimate_window: dict[str, int] = field(default_factory=lambda: dict(PAPER_WINDOWS))
+    reference: str = "arc_length"
+    reference_from: str = "true"
 
 
 @dataclass
@@ -58,14 +75,37 @@ def initial_state(track: Track, s0: float, vehicle: VehicleParams) -> np.ndarray
     ])
 
 
+def make_planner(track: Track, settings: SimSettings, n_points: int, dt: float, vehicle: VehicleParams) -> Planner | ArcLengthPlanner:
+    """The reference window that ``settings.reference`` names, for a controller that wants ``n_points``
+    points ``dt`` apart; ``vehicle`` is what the re-timing planner accelerates with."""
+    if settings.reference == "arc_length":
+        return ArcLengthPlanner(track, n_points, dt)
+    if settings.reference == "retimed":
+        return Planner(track, n_points, dt, net_acceleration_max(vehicle))
+    if settings.reference == "timed":
+        return Planner(track, n_points, dt)
+    raise UserError(f"sim.reference: expected one of {', '.join(REFERENCES)}, got '{settings.reference}'")
+
+
 class ClosedLoop:
-    """Runs a controller on a track against a plant with its own parameters (model mismatch allowed)."""
+    """Runs a controller on a track against a plant with its own parameters (model mismatch allowed).
+
+    Each step: the noise is added to the true state (the plant never sees it), the estimator smooths
+    the measurement, the planner takes the reference window from the true or the measured position,
+    the controller solves, and the actuation passes its output to the plant, which integrates over dt.
+    ``x_est`` and ``ref`` are what the controller gets at the next step (set at ``reset`` and after
+    every step), so an agent observes exactly what the controller will see.
+    """
 
     def __init__(self, track: Track, plant: VehicleParams, controller: Controller, settings: SimSettings, noise: NoiseProcess | None = None,
                  sigma_listener: Callable[[dict[str, float]], None] | None = None, planner_vehicle: VehicleParams | None = None) -> None:
         """``sigma_listener`` is told the noise's sigmas at the start and whenever they are re-drawn
         (all zero without noise): the hook for a controller that assumes the simulated sigmas.
-        ``planner_vehicle``: the vehicle the planner re-times the reference for (default: the plant)."""
+        ``planner_vehicle``: the vehicle the re-timing planner accelerates with (default: the plant)."""
+        if settings.reference_from not in REFERENCE_FROM:
+            raise UserError(f"sim.reference_from: expected one of {', '.join(REFERENCE_FROM)}, got '{settings.reference_from}'")
+        if settings.substeps < 1:
+            raise UserError(f"sim.substeps: expected at least 1, got {settings.substeps}")
         self.track = track
         self.plant = plant
         self.controller = controller
@@ -75,7 +115,9 @@ class ClosedLoop:
         self.ggv = Ggv(plant.ggv)
         self._step = FastCall(step_function(plant, settings.dt, settings.substeps, "plant"))
         n_ref, dt_ref = controller.horizon
-        self.planner = Planner(track, n_ref, dt_ref, net_acceleration_max(planner_vehicle or plant) if settings.retime_reference else None)
+        self.planner = make_planner(track, settings, n_ref, dt_ref, planner_vehicle or plant)
+        self.estimator = MovingAverage(settings.estimate_window)
+        self.actuation = Actuation(settings.actuation, dt_ref)
         self.truth_projector = Projector(track)
 
     @property
@@ -90,6 +132,7 @@ class ClosedLoop:
         self.controller.reset(self.x.copy())
         self.planner.reset()
         self.truth_projector.reset()
+        self.estimator.reset()
         self._cols: dict[str, np.ndarray] = {}
         self._extra: dict[str, np.ndarray] = {}
         self._status = np.empty(n, dtype=object)
@@ -98,7 +141,16 @@ class ClosedLoop:
         self.k = 0
         self.lap_time: float | None = None
         self.stop_reason: str | None = None
+        self._measure()
         return self.x.copy()
+
+    def _measure(self) -> None:
+        """Measurement, estimate and reference window for step ``k`` (from the current true state)."""
+        k = self.k
+        self.x_meas = self.x + (self.noise.noise(k) if self.noise is not None and k < self.noise.n_steps else 0.0)
+        self.x_est = self.estimator.update(self.x_meas)
+        src = self.x if self.cfg.reference_from == "true" else self.x_est
+        self.ref = self.planner.window(src[0], src[1], self.x_est[2], float(np.hypot(self.x_est[3], self.x_est[4])))
 
     def _arr(self, name: str) -> np.ndarray:
         return self._cols.setdefault(name, np.full(self.n_steps, np.nan))
@@ -120,9 +172,9 @@ class ClosedLoop:
             t = k * cfg.dt
             if self.sigma_listener is not None and (k == 0 or (self.noise is not None and k % self.noise.period_steps == 0)):
                 self.sigma_listener(self.noise.sigma_at(k) if self.noise is not None else dict.fromkeys(SIGMA_KEYS, 0.0))
-            x_meas = x + (self.noise.noise(k) if self.noise is not None else 0.0)
-            ref = self.planner.window(x_meas[0], x_meas[1], x_meas[2], float(np.hypot(x_meas[3], x_meas[4])))
-            u, info = self.controller.step(x_meas, ref)
+            x_est, ref = self.x_est, self.ref
+            u, info = self.controller.step(x_est, ref)
+            x_plant, u_plant = self.actuation.apply(x, u, x_est)
             # Log the state at t with the input applied from t.
             proj = self.truth_projector.project(x[0], x[1])
             v_ref_true = float(interp_periodic(track, track.v_ref, proj.s))
@@ -130,14 +182,17 @@ class ClosedLoop:
             arr("t")[k] = t
             for i, name in enumerate(STATE_NAMES):
                 arr(name)[k] = x[i]
-                arr(f"meas_{name}")[k] = x_meas[i]
+                arr(f"meas_{name}")[k] = self.x_meas[i]
+                arr(f"est_{name}")[k] = x_est[i]
             for i, name in enumerate(INPUT_NAMES):
                 arr(name)[k] = u[i]
+            arr("a_applied")[k] = x_plant[7]
             arr("ref_x")[k], arr("ref_y")[k], arr("ref_yaw")[k], arr("ref_v")[k] = ref.x[0], ref.y[0], ref.yaw[0], ref.v[0]
             arr("s")[k] = proj.s
             arr("e_lat")[k] = proj.e_lat
-            arr("e_v")[k] = np.hypot(x[3], x[4]) - v_ref_true
-            arr("h")[k] = float(self.ggv.h(x[7], x[3] * x[5], x[3]))
+            v_true = float(np.hypot(x[3], x[4]))
+            arr("e_v")[k] = v_true - v_ref_true
+            arr("h")[k] = float(self.ggv.h(x_plant[7], x[3] * x[5], v_true))
             arr("solve_ms")[k] = info.solve_ms
             self._status[k] = info.status
             for key, val in info.values.items():
@@ -160,8 +215,8 @@ class ClosedLoop:
             if proj.e_lat > w_l + cfg.off_track_margin_m or proj.e_lat < -(w_r + cfg.off_track_margin_m):
                 self.stop_reason = "off_track"
                 break
-            self._step.args[0][:] = x
-            self._step.args[1][:] = u
+            self._step.args[0][:] = x_plant
+            self._step.args[1][:] = u_plant
             self._step()
             self.x = self._step.res[0].copy()
             if not np.all(np.isfinite(self.x)):
@@ -169,6 +224,8 @@ class ClosedLoop:
                 break
             if self.k >= total:
                 self.stop_reason = "duration"
+                break
+            self._measure()
         return self.k - done_before
 
     def log(self, start: int = 0, stop: int | None = None) -> pd.DataFrame:

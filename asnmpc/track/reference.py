@@ -23,6 +23,56 @@ class ReferenceWindow:
     dt: float
 
 
+def window_at(track: Track, s: np.ndarray, v: np.ndarray, psi: float, dt: float) -> ReferenceWindow:
+    """The race line at arc lengths ``s`` (m) with speeds ``v`` (m/s); the yaw is shifted by 2 pi k to
+    within pi of ``psi``."""
+    yaw = interp_periodic(track, track.yaw, s, track.yaw_per_lap)
+    yaw += 2 * np.pi * np.round((psi - yaw[0]) / (2 * np.pi))
+    return ReferenceWindow(x=interp_periodic(track, track.x, s), y=interp_periodic(track, track.y, s), yaw=yaw, v=v, s=s, dt=dt)
+
+
+class ArcLengthPlanner:
+    """The authors' reference window: from the race-line point nearest to the vehicle, walk forward
+    along the line at its reference speed until the elapsed time exceeds the horizon T_p = (n - 1) dt,
+    then place the ``n_points`` evenly by arc length over that stretch.
+
+    The points are not spaced in time: braking into a corner the window's far end lies where the car
+    would be at v_ref, while the middle points sit behind the time-correct positions. The elapsed time
+    sums ds_i / v_ref,i over the line's own points (rectangle rule, as a walk over the points does).
+    """
+
+    def __init__(self, track: Track, n_points: int, dt: float) -> None:
+        self.track = track
+        self.n_points = n_points
+        self.dt = dt
+        self.horizon_s = (n_points - 1) * dt
+        self.projector = Projector(track)
+        self._t_pts = np.concatenate([[0.0], np.cumsum(track.ds / track.v_ref)])  # time to reach point i from point 0
+        self._T = float(self._t_pts[-1])
+        self._frac = np.linspace(0.0, 1.0, n_points)
+
+    def reset(self) -> None:
+        self.projector.reset()
+
+    def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None) -> ReferenceWindow:
+        """The window from the line point nearest to (x_pos, y_pos); ``v`` is not used."""
+        t = self.track
+        n = len(t.x)
+        s_proj = self.projector.project(x_pos, y_pos).s
+        i = int(np.searchsorted(t.s, s_proj, side="right")) - 1
+        j = (i + 1) % n
+        i0 = i if np.hypot(t.x[i] - x_pos, t.y[i] - y_pos) <= np.hypot(t.x[j] - x_pos, t.y[j] - y_pos) else i + 1
+        # First point (counted on from i0, across laps) whose time from i0 exceeds T_p.
+        t0 = self._t_pts[i0 % n] + (i0 // n) * self._T
+        laps = int(np.ceil(self.horizon_s / self._T)) + 1
+        t_ext = np.concatenate([self._t_pts[:-1] + k * self._T for k in range(laps + 1)])
+        i_end = int(np.searchsorted(t_ext, t0 + self.horizon_s, side="right"))
+        s_ext = np.concatenate([t.s + k * t.length for k in range(laps + 1)])
+        s_start, s_end = s_ext[i0], s_ext[i_end]
+        s = s_start + (s_end - s_start) * self._frac
+        return window_at(t, s, interp_periodic(t, t.v_ref, s), psi, self.dt)
+
+
 class Planner:
     """Emulates a motion planner that publishes the race line ahead of the vehicle in time steps.
 
@@ -68,16 +118,7 @@ class Planner:
             v_ref = interp_periodic(t, t.v_ref, s)
         else:
             s, v_ref = self._retimed(s0, v)
-        yaw = interp_periodic(t, t.yaw, s, t.yaw_per_lap)
-        yaw += 2 * np.pi * np.round((psi - yaw[0]) / (2 * np.pi))
-        return ReferenceWindow(
-            x=interp_periodic(t, t.x, s),
-            y=interp_periodic(t, t.y, s),
-            yaw=yaw,
-            v=v_ref,
-            s=s,
-            dt=self.dt,
-        )
+        return window_at(t, s, v_ref, psi, self.dt)
 
     def _retimed(self, s0: float, v0: float) -> tuple[np.ndarray, np.ndarray]:
         """Arc lengths (m) and speeds (m/s) of the window under v(s) = min(v_ref(s), v_acc(s)).

@@ -11,7 +11,7 @@ from asnmpc.vehicle.params import GgvParams
 
 @dataclass(frozen=True)
 class Ggv:
-    """Acceleration limits by speed: ``ax_max(v)``, ``ax_min(v)`` (m/s^2, negative) and ``ay_max``."""
+    """Acceleration limits by speed: ``ax_max(v)``, ``ax_min(v)`` (m/s^2, negative) and ``ay_max``; see ``GgvParams``."""
 
     p: GgvParams
 
@@ -19,11 +19,19 @@ class Ggv:
     def ay_max(self) -> float:
         return self.p.ay_max_mps2
 
+    def band(self, v: np.ndarray | float) -> np.ndarray:
+        """Where speed ``v`` (m/s, its magnitude counts) lies between the low (0) and the high (1) limits."""
+        p = self.p
+        width = p.v_switch_high_mps - p.v_switch_mps
+        if width <= 0:
+            return (np.abs(v) >= p.v_switch_mps).astype(float)
+        return np.clip((np.abs(v) - p.v_switch_mps) / width, 0.0, 1.0)
+
     def ax_max(self, v: np.ndarray | float) -> np.ndarray:
-        return np.where(np.asarray(v) < self.p.v_switch_mps, self.p.ax_max_low_mps2, self.p.ax_max_high_mps2)
+        return self.p.ax_max_low_mps2 + (self.p.ax_max_high_mps2 - self.p.ax_max_low_mps2) * self.band(v)
 
     def ax_min(self, v: np.ndarray | float) -> np.ndarray:
-        return np.where(np.asarray(v) < self.p.v_switch_mps, self.p.ax_min_low_mps2, self.p.ax_min_high_mps2)
+        return self.p.ax_min_low_mps2 + (self.p.ax_min_high_mps2 - self.p.ax_min_low_mps2) * self.band(v)
 
     def ax_limit(self, a: np.ndarray | float, v: np.ndarray | float) -> np.ndarray:
         """Magnitude of the longitudinal limit that applies to acceleration ``a`` at speed ``v``."""

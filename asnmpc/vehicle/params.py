@@ -17,9 +17,11 @@ class Tyre:
 
 @dataclass
 class GgvParams:
-    """Velocity-dependent acceleration limits: two speed bands split at ``v_switch_mps``."""
+    """Velocity-dependent acceleration limits: the ``low`` values up to ``v_switch_mps``, the ``high`` ones from
+    ``v_switch_high_mps`` on, linear in between (the TUM ggv table of EDGAR: 11.11 and 12 m/s)."""
 
     v_switch_mps: float = 11.11
+    v_switch_high_mps: float = 12.0
     ax_max_low_mps2: float = 3.0
     ax_max_high_mps2: float = 2.5
     ax_min_low_mps2: float = -4.5

@@ -5,4 +5,4 @@ sigma_assumption: accurate   # or fixed: use mpc.sigma_w
 mpc:
   kappa: 0.42
   n_u: 25
-  sigma_w: [0.75, 0.75, 0.06]
+  sigma_w: [0.8, 0.35, 0.035]   # the authors' fixed assumption (v_lon, v_lat m/s, psi_dot rad/s)

@@ -1,5 +1,6 @@
-# No noise.
+# No noise. The SNMPC still assumes its default sigma_w (the authors' fixed [0.8, 0.35, 0.035]), as
+# the authors ran it: nominal is not the NMPC.
 name: nominal
 disturbance: none
-sigma_assumption: accurate
-sigma_w: null
+sigma_assumption: fixed
+sigma_w: [0.8, 0.35, 0.035]

@@ -17,9 +17,10 @@ omega_max: 0.322
 jerk_min: -8.0
 jerk_max: 6.0
 v_lon_guard: 1.0
-# Velocity-dependent acceleration limits (ggv), below / above v_switch_mps.
+# Velocity-dependent acceleration limits (ggv): low up to v_switch_mps, high from v_switch_high_mps, linear between.
 ggv:
   v_switch_mps: 11.11
+  v_switch_high_mps: 12.0
   ax_max_low_mps2: 3.0
   ax_max_high_mps2: 2.5
   ax_min_low_mps2: -4.5

@@ -71,11 +71,12 @@ class StructuredRti:
         self.vehicle = vehicle
         self.ggv = Ggv(vehicle.ggv)
         g = vehicle.ggv
-        self._inv_ax2 = tuple(1.0 / x**2 for x in (g.ax_max_low_mps2, g.ax_max_high_mps2, g.ax_min_low_mps2, g.ax_min_high_mps2))
+        brake_low = g.ax_min_high_mps2 if s.brake_at_high_limit else g.ax_min_low_mps2
+        self._ax = (g.ax_max_low_mps2, g.ax_max_high_mps2, -brake_low, -g.ax_min_high_mps2)  # magnitudes (m/s^2)
         self._inv_ay2 = 1.0 / g.ay_max_mps2**2
         self.stochastic = stochastic
         N = s.N
-        self.pce = Pce.build(s.n_samples, 3, s.pce_degree) if stochastic else None
+        self.pce = Pce.build(s.n_samples, 3, s.pce_degree, s.pce_points) if stochastic else None
         n_s = s.n_samples if stochastic else 0
         w, a0 = (self.pce.w, self.pce.A[0]) if self.pce else (None, None)
         kind = "snmpc" if stochastic else "nmpc"
@@ -117,30 +118,27 @@ class StructuredRti:
     def _h(self, X: np.ndarray, grad: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
         """h (...) from states X (..., 8) and, with ``grad``, dh/dx (..., 8) (nonzero on v_lon, psi_dot, a).
 
-        The ggv's longitudinal limit switches with the sign of a (h is continuous there: a = 0) and
-        with speed at v_switch. The speed switch is blended over ``ggv_blend_mps`` below v_switch with
-        a C1 smoothstep, so the limit used is never looser than the true one. A hard switch would give
-        samples that straddle v_switch a PCE variance of h of up to sd 3 (measured), an artifact of
-        the step rather than of the uncertainty.
+        The longitudinal limit switches with the sign of a (h is continuous there: a = 0) and, like the
+        vehicle's ggv, moves linearly from its low-speed to its high-speed value between v_switch and
+        v_switch_high, looked up at v_lon. With ``brake_at_high_limit`` (the authors' choice) braking is
+        limited by the high-speed value at every speed.
         """
         v_lon, psi_dot, a = X[..., 3], X[..., 5], X[..., 7]
-        b = self.s.ggv_blend_mps
-        v_sw = self.ggv.p.v_switch_mps
-        if b > 0.0:
-            t = np.minimum(np.maximum((v_lon - (v_sw - b)) * (1.0 / b), 0.0), 1.0)
-            blend, dblend = t * t * (3.0 - 2.0 * t), (6.0 / b) * t * (1.0 - t)
-        else:
-            blend, dblend = (v_lon >= v_sw).astype(float), 0.0
-        acc_lo, acc_hi, brk_lo, brk_hi = self._inv_ax2
+        acc_lo, acc_hi, brk_lo, brk_hi = self._ax
+        p = self.ggv.p
+        width = p.v_switch_high_mps - p.v_switch_mps
+        t = np.clip((v_lon - p.v_switch_mps) / width, 0.0, 1.0)
+        inside = (t > 0.0) & (t < 1.0)
         pos = a >= 0.0
         lo, span = np.where(pos, acc_lo, brk_lo), np.where(pos, acc_hi - acc_lo, brk_hi - brk_lo)
-        inv_ax2 = lo + span * blend
+        ax = lo + span * t
+        inv_ax2 = 1.0 / (ax * ax)
         a_lat = v_lon * psi_dot
         h = a * a * inv_ax2 + a_lat * a_lat * self._inv_ay2
         if not grad:
             return h, None
         dh = np.zeros(X.shape)
-        dh[..., 3] = 2 * self._inv_ay2 * a_lat * psi_dot + a * a * span * dblend
+        dh[..., 3] = 2 * self._inv_ay2 * a_lat * psi_dot - 2 * a * a * inv_ax2 / ax * span * inside / width
         dh[..., 5] = 2 * self._inv_ay2 * a_lat * v_lon
         dh[..., 7] = 2 * a * inv_ax2
         return h, dh

@@ -1,0 +1,60 @@
+"""State estimate fed to the controller: per-state moving averages of the noisy measurements.
+
+The authors' loop smooths each measured state over its last n measurements before every solve (n = 1
+for x and y, 4 for yaw and steering angle, 2 for v_lon, v_lat and a, 3 for yaw rate). Averaging n
+independent noisy samples divides the noise's standard deviation by sqrt(n), at the price of a lag of
+(n - 1) / 2 steps. A window of 1 everywhere is the raw measurement.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from asnmpc.errors import UserError
+from asnmpc.vehicle.model import NX, STATE_NAMES
+
+# Windows (measurements) of the authors' loop, by state name.
+PAPER_WINDOWS = {"x_pos": 1, "y_pos": 1, "psi": 4, "v_lon": 2, "v_lat": 2, "psi_dot": 3, "delta_f": 4, "a": 2}
+_PSI = STATE_NAMES.index("psi")
+
+
+def window_lengths(windows: Mapping[str, int]) -> np.ndarray:
+    """Per-state window lengths (NX,) from a mapping state name -> n >= 1; states not named get 1."""
+    unknown = set(windows) - set(STATE_NAMES)
+    if unknown:
+        raise UserError(f"sim.estimate_window: unknown states {sorted(unknown)} (expected some of {', '.join(STATE_NAMES)})")
+    n = np.ones(NX, dtype=int)
+    for name, val in windows.items():
+        if isinstance(val, bool) or int(val) != val or val < 1:
+            raise UserError(f"sim.estimate_window.{name}: expected a whole number of measurements >= 1, got {val}")
+        n[STATE_NAMES.index(name)] = int(val)
+    return n
+
+
+class MovingAverage:
+    """Moving average of the last ``n_i`` measurements of each state i (fewer right after ``reset``).
+
+    The yaw is averaged as offsets from the newest measurement wrapped to (-pi, pi], so a window that
+    straddles a 2 pi jump of a wrapped heading still averages correctly.
+    """
+
+    def __init__(self, windows: Mapping[str, int]) -> None:
+        self.n = window_lengths(windows)
+        self._buf = np.zeros((int(self.n.max()), NX))
+        self._count = 0
+
+    def reset(self) -> None:
+        self._count = 0
+
+    def update(self, z: np.ndarray) -> np.ndarray:
+        """Take the measurement ``z`` (NX,) and return the estimate (NX,)."""
+        self._buf = np.roll(self._buf, 1, axis=0)
+        self._buf[0] = z
+        self._count = min(self._count + 1, len(self._buf))
+        used = np.minimum(self.n, self._count)
+        rows = np.arange(len(self._buf))[:, None] < used[None, :]
+        rel = self._buf - z
+        rel[:, _PSI] = np.angle(np.exp(1j * rel[:, _PSI]))
+        return z + np.where(rows, rel, 0.0).sum(axis=0) / used
