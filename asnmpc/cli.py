@@ -115,15 +115,18 @@ def tracks_import(
 def simulate(
     track: Optional[str] = typer.Option(None, help="Track name or file (default: monteblanco)."),
     controller: Optional[str] = typer.Option(None, help="Controller (default: baseline)."),
-    disturbance: Optional[str] = typer.Option(None, help="Disturbance preset: none, paper, feasibility."),
+    disturbance: Optional[str] = typer.Option(None, help="Disturbance preset: none, paper, feasibility, quality."),
+    scenario: Optional[str] = typer.Option(None, help="A scenario (noise and SNMPC assumption): nominal, accurate, inaccurate, ..."),
     seed: Optional[int] = typer.Option(None, help="Noise seed."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """One closed-loop run; writes a run folder with the log and summary."""
+    from asnmpc.experiments.config import check_effective
     from asnmpc.experiments.simulate import simulate as run
 
     extra = [f"seed={seed}"] if seed is not None else []
-    cfg, node, ov = _compose({"track": track, "controller": controller, "disturbance": disturbance}, [*extra, *(overrides or [])])
+    cfg, node, ov = _compose({"track": track, "controller": controller, "disturbance": disturbance, "scenario": scenario}, [*extra, *(overrides or [])])
+    check_effective(cfg, list(overrides or []), "simulate")
     folder, summary = run(cfg, node, ov)
     console.print(_table(f"simulate: {cfg.controller.name} on {cfg.track.name}", [{"metric": k, "value": v} for k, v in summary.items()]))
     console.print(f"run folder: {folder}")
@@ -217,12 +220,14 @@ def train(
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """Train the look-ahead PPO agent that adapts kappa and T_u (default: SNMPC, paper noise, monteblanco)."""
+    from asnmpc.experiments.config import check_effective
     from asnmpc.experiments.rl_env import rl_overrides
     from asnmpc.experiments.train import run_training
 
     extra = [f"seed={seed}"] if seed is not None else []
     extra += [f"ppo.total_steps={steps}"] if steps is not None else []
     cfg, node, ov = _compose({"track": track, "adapt": adapt}, rl_overrides([*extra, *(overrides or [])]))
+    check_effective(cfg, list(overrides or []), "train")
     folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps)
     console.print(f"policy: {folder / 'policy.zip'} (best: {folder / 'best.zip'}); run folder: {folder}")
 
@@ -247,7 +252,7 @@ def bench(
     from asnmpc.atomic import write_atomic
     from asnmpc.experiments.bench import default_rows, run_bench, run_rl_bench
     from asnmpc.experiments.build import runs_root
-    from asnmpc.experiments.config import to_yaml
+    from asnmpc.experiments.config import override_keys, to_yaml
     from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
 
     if calls < 1 or warmup < 0:
@@ -255,6 +260,9 @@ def bench(
     if quality:
         _bench_quality(line_dir, out, overrides or [])
         return
+    fixed = override_keys(list(overrides or [])) & {"controller.mpc.kappa", "controller.mpc.n_u", "controller.name"}
+    if fixed and not rl:
+        raise UserError(f"{sorted(fixed)[0]}: cannot take effect on bench: its rows fix the controller, N_u and kappa")
     cfg, node, ov = _compose({}, ["track=monteblanco", "disturbance=paper", "controller=snmpc", *(overrides or [])])
     with run_folder(runs_root(cfg), "bench", cfg.track.name, cfg.tag) as rf:
         write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": cfg.seed}, _sys.argv))

@@ -9,6 +9,7 @@ defaults:
   - controller: baseline
   - adapt: both
   - ppo: default
+  - scenario: null   # a named noise + assumption pair (conf/scenario), e.g. scenario=inaccurate
   - _self_
 
 seed: 0

@@ -109,7 +109,7 @@ def test_bench_runs_and_writes_its_table(tmp_path):
 
 
 def test_bench_rl_rows(tmp_path):
-    r = run_cli("bench", "--rl", "--rl-steps", "2", "rl.time_limit_s=5", "controller.mpc.N=12", "controller.mpc.n_u=8", "adapt.n_u_default=8",
+    r = run_cli("bench", "--rl", "--rl-steps", "2", "rl.time_limit_s=5", "controller.mpc.N=12", "controller.mpc.n_u=8",
                 "--out", str(tmp_path / "rl.csv"), f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
     table = pd.read_csv(tmp_path / "rl.csv")

@@ -17,7 +17,7 @@ from asnmpc.rl.policy import check_layout
 from asnmpc.rl.spaces import ActionCodec
 from asnmpc.track.track import Track
 
-SHORT = ["rl.time_limit_s=12", "controller.mpc.N=12", "controller.mpc.n_u=8", "adapt.n_u_default=8"]
+SHORT = ["rl.time_limit_s=12", "controller.mpc.N=12", "controller.mpc.n_u=8"]
 
 
 def _env(*overrides):

@@ -158,17 +158,17 @@ def test_kappa_and_uph_change_at_run_time_without_rebuild(vehicle, corner, setti
     functions = (mpc.rti._fc.f, mpc.rti._fv.f)
     x0, ref, U = corner
     U_flat = U.ravel(order="F")
-    mpc.set_params(kappa=0.2, n_u=25, sigma=SIGMA)
-    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma)
+    mpc.set_params(kappa=0.2, n_u=25, sigma_w=SIGMA)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w)
     g1, var = mpc.rti.g.copy(), mpc.rti.var_h.copy()
     mpc.set_params(kappa=1.5)
-    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w)
     g2 = mpc.rti.g.copy()
     sd = np.sqrt(var + settings.var_eps) - np.sqrt(settings.var_eps)
     assert np.allclose(g2 - g1, 1.3 * sd, atol=1e-12)
     assert np.any(g2 - g1 > 1e-3)
     mpc.set_params(n_u=5)
-    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w)
     assert np.all(mpc.rti.var_h[4:] == 0) and np.all(mpc.rti.var_h[:4] > 0)
     assert (mpc.rti._fc.f, mpc.rti._fv.f) == functions
 
@@ -183,7 +183,7 @@ def test_bad_parameters_are_clear_errors(vehicle, settings, bad):
 def test_a_failed_call_falls_back_and_the_next_recovers(vehicle, settings, corner):
     x0, ref, _ = corner
     mpc = Mpc(vehicle, settings, cache_home() / "solvers", stochastic=True)
-    mpc.set_params(sigma=SIGMA)
+    mpc.set_params(sigma_w=SIGMA)
     mpc.reset(x0)
     u0, info0 = mpc.step(x0, ref)
     assert info0.status == "ok"
@@ -219,7 +219,7 @@ def test_rti_stays_close_to_the_converged_solution_in_closed_loop(vehicle, setti
             if self.k % 25 == 0 and self.k > 0:
                 from asnmpc.control.mpc import shift_plan
 
-                r, _ = solve_converged(mpc.rti, x, *_refs(ref), shift_plan(warm, 0.25), mpc.kappa, mpc.n_u, mpc.sigma)
+                r, _ = solve_converged(mpc.rti, x, *_refs(ref), shift_plan(warm, 0.25), mpc.kappa, mpc.n_u, mpc.sigma_w)
                 gaps.append(np.abs(r.U[:, 0] - u))
             self.k += 1
             return u, info

@@ -39,14 +39,15 @@ class Mpc:
         self.first_iterations = first_iterations
         self.kappa = 0.0
         self.n_u = 0
-        self.sigma = np.zeros(3)
+        self.sigma_w = np.zeros(3)
         self.set_params(settings.kappa, settings.n_u, settings.sigma_w)
         self.U = np.zeros((2, settings.N))
         self._has_plan = False
         self.last: RtiResult | None = None
 
-    def set_params(self, kappa: float | None = None, n_u: int | None = None, sigma: np.ndarray | list[float] | None = None) -> None:
-        """Change the run-time parameters; nothing is rebuilt. Bad values are a ``UserError``."""
+    def set_params(self, kappa: float | None = None, n_u: int | None = None, sigma_w: np.ndarray | list[float] | None = None) -> None:
+        """Change the run-time parameters: kappa, the UPH ``n_u`` (nodes; T_u = n_u T_s) and the assumed
+        standard deviations ``sigma_w`` of (v_lon, v_lat, psi_dot); nothing is rebuilt. Bad values are a ``UserError``."""
         if kappa is not None:
             if not np.isfinite(kappa) or kappa < 0:
                 raise UserError(f"kappa: expected a finite value >= 0, got {kappa}")
@@ -55,11 +56,11 @@ class Mpc:
             if int(n_u) != n_u or not 0 <= n_u <= self.s.N:
                 raise UserError(f"n_u: expected an integer number of nodes in [0, {self.s.N}], got {n_u}")
             self.n_u = int(n_u)
-        if sigma is not None:
-            sig = np.asarray(sigma, dtype=float)
+        if sigma_w is not None:
+            sig = np.asarray(sigma_w, dtype=float)
             if sig.shape != (3,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
                 raise UserError(f"sigma_w: expected 3 finite values >= 0 (v_lon, v_lat, psi_dot), got {list(np.ravel(sig))}")
-            self.sigma = sig
+            self.sigma_w = sig
 
     def reset(self, x0: np.ndarray) -> None:
         self.rti.qp.reset()
@@ -68,7 +69,7 @@ class Mpc:
         self.last = None
 
     def solve(self, x: np.ndarray, ref: ReferenceWindow, U: np.ndarray) -> RtiResult:
-        return self.rti.step(x, ref.x, ref.y, ref.yaw, ref.v, U, self.kappa, self.n_u, self.sigma)
+        return self.rti.step(x, ref.x, ref.y, ref.yaw, ref.v, U, self.kappa, self.n_u, self.sigma_w)
 
     def step(self, x_meas: np.ndarray, ref: ReferenceWindow) -> tuple[np.ndarray, StepInfo]:
         t0 = time.perf_counter()

@@ -101,7 +101,7 @@ def sigma_listener(cfg: AppConfig, controller: Controller):
     """For an SNMPC with the accurate assumption: a callback that sets its sigma_w from the noise's sigmas."""
     if not isinstance(controller, Mpc) or not controller.stochastic or cfg.controller.sigma_assumption != "accurate":
         return None
-    return lambda sig: controller.set_params(sigma=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
+    return lambda sig: controller.set_params(sigma_w=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
 
 
 def build_loop(cfg: AppConfig, controller: Controller) -> ClosedLoop:

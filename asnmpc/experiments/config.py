@@ -77,12 +77,12 @@ class ControllerConfig:
 
 @dataclass
 class AdaptConfig:
-    """Which SNMPC parameters the agent adapts (``both``, ``kappa``, ``uph``, ``none``) and the fixed
-    values of the others: kappa 0.42 and T_u = 25 nodes (2 s)."""
+    """Which SNMPC parameters the agent adapts: ``both`` (kappa and the UPH), ``kappa``, ``uph`` or
+    ``none`` (the static SNMPC). A parameter it does not adapt keeps ``controller.mpc.kappa`` or
+    ``controller.mpc.n_u``; one it adapts starts each episode there (in force and observed until the
+    agent's first action)."""
 
     mode: str = "both"
-    kappa_default: float = 0.42
-    n_u_default: int = 25
 
 
 @dataclass
@@ -126,6 +126,7 @@ class AppConfig:
     paths: PathsConfig = field(default_factory=PathsConfig)
     seed: int = 0
     tag: str = ""
+    scenario: str = ""  # the name of the selected ``scenario`` group option, if any
 
 
 def _one_line(e: BaseException) -> str:
@@ -178,6 +179,23 @@ def compose_config(overrides: list[str]) -> tuple[AppConfig, Any]:
     finally:
         GlobalHydra.instance().clear()
     return typed, node
+
+
+def override_keys(overrides: list[str]) -> set[str]:
+    """The config keys that Hydra overrides set (``+key=v``, ``++key=v`` and ``key=v`` alike)."""
+    return {o.split("=", 1)[0].lstrip("+~") for o in overrides if "=" in o}
+
+
+def check_effective(cfg: AppConfig, overrides: list[str], what: str) -> None:
+    """An override of an SNMPC parameter (kappa, n_u, sigma_w, the sigma assumption) on a controller
+    without PCE samples cannot take effect: a ``UserError`` naming the run (``what``). Where an agent
+    adapts kappa or n_u, ``controller.mpc`` holds the values in force, and observed, until its first action."""
+    keys = override_keys(overrides)
+    if cfg.controller.name == "snmpc":
+        return
+    unused = sorted(k for k in ("controller.mpc.kappa", "controller.mpc.n_u", "controller.mpc.sigma_w", "controller.sigma_assumption") if k in keys)
+    if unused:
+        raise UserError(f"{unused[0]}: cannot take effect on {what}: the {cfg.controller.name} controller has no PCE samples (expected controller=snmpc)")
 
 
 def load_config(path: Path) -> tuple[AppConfig, Any]:

@@ -13,18 +13,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.build import build_controller, build_loop, build_track
-from asnmpc.experiments.config import compose_config, to_yaml
+from asnmpc.experiments.config import check_effective, compose_config, to_yaml
 from asnmpc.experiments.rl_env import build_env
 from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
-SCENARIOS = ("nominal", "accurate", "inaccurate", "inaccurate-low", "inaccurate-high", "feasibility")
 # name -> (config overrides, shipped agent or None)
 CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
     "nmpc": (["controller=nmpc"], None),
@@ -52,16 +50,16 @@ def shipped_policy(mode: str) -> Path:
     return AGENTS_DIR / mode / "policy.zip"
 
 
+def scenarios() -> list[str]:
+    """The scenario group's options (``conf/scenario/*.yaml``)."""
+    return sorted(p.stem for p in (CONF_DIR / "scenario").glob("*.yaml"))
+
+
 def scenario_overrides(name: str) -> list[str]:
-    """Config overrides of a scenario file ``conf/scenario/NAME.yaml``."""
-    path = CONF_DIR / "scenario" / f"{name}.yaml"
-    if not path.is_file():
-        raise UserError(f"unknown scenario '{name}' (known: {', '.join(SCENARIOS)})")
-    sc = yaml.safe_load(path.read_text())
-    ov = [f"disturbance={sc['disturbance']}", f"controller.sigma_assumption={sc['sigma_assumption']}", f"rl.sigma_assumption={sc['sigma_assumption']}"]
-    if sc.get("sigma_w") is not None:
-        ov.append("controller.mpc.sigma_w=[" + ",".join(str(float(v)) for v in sc["sigma_w"]) + "]")
-    return ov
+    """The override that selects scenario ``name`` (noise preset and SNMPC assumption, ``conf/scenario``)."""
+    if name not in scenarios():
+        raise UserError(f"unknown scenario '{name}' (known: {', '.join(scenarios())})")
+    return [f"scenario={name}"]
 
 
 def static_name(kappa: float, n_u: int) -> str:
@@ -87,7 +85,7 @@ def controller_overrides(name: str) -> list[str]:
     static = parse_static(name)
     if static is not None:
         kappa, n_u = static
-        return ["controller=snmpc", "adapt=none", f"adapt.kappa_default={kappa}", f"adapt.n_u_default={n_u}"]
+        return ["controller=snmpc", "adapt=none", f"controller.mpc.kappa={kappa}", f"controller.mpc.n_u={n_u}"]
     raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, or ssnmpc-k<kappa>-n<n_u>)")
 
 
@@ -111,7 +109,9 @@ def job_config(job: Job, base: list[str]):
             raise UserError(f"policy {policy}: no {LAYOUT} beside it")
         mode = json.loads(layout_file.read_text())["action"]["mode"]
         ov.append(f"adapt={mode}")
-    return compose_config(ov), policy
+    cfg, node = compose_config(ov)
+    check_effective(cfg, base, job.controller)
+    return (cfg, node), policy
 
 
 def validate(jobs: list[Job], base: list[str]) -> None:

@@ -1,22 +1,36 @@
-"""Building the RL environment from a config; the entry point of ``gymnasium.make("asnmpc/ASNMPC-v0")``."""
+"""The RL environment of a config, built around the same closed loop as every command, and its
+Gymnasium entry point: importing this module registers ``asnmpc/ASNMPC-v0``."""
 
 from __future__ import annotations
 
 import dataclasses
 
+import gymnasium
+
 from asnmpc.control.mpc import Mpc
-from asnmpc.experiments.build import build_plant, build_track, cache_dir, sigma_ranges
+from asnmpc.errors import UserError
+from asnmpc.experiments.build import build_controller, build_loop
 from asnmpc.experiments.config import AppConfig, compose_config
 from asnmpc.rl.env import AsnmpcEnv
 from asnmpc.rl.spaces import ActionCodec
 
+ENV_ID = "asnmpc/ASNMPC-v0"
+
 
 def build_env(cfg: AppConfig) -> AsnmpcEnv:
-    """The environment for ``cfg``: its track, plant, disturbance ranges and an SNMPC built here."""
-    settings = dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt)
-    mpc = Mpc(cfg.vehicle, settings, cache_dir(cfg) / "solvers", stochastic=True)
-    codec = ActionCodec(cfg.adapt.mode, settings.N, cfg.adapt.kappa_default, cfg.adapt.n_u_default)
-    return AsnmpcEnv(build_track(cfg), build_plant(cfg), mpc, cfg.sim, sigma_ranges(cfg.disturbance), cfg.disturbance.period_s, cfg.rl, codec)
+    """The environment for ``cfg``: ``build_loop`` around the config's SNMPC, runs ``rl.time_limit_s`` long
+    (stopping at the lap with ``rl.stop_at_lap``); kappa and n_u that the agent does not adapt stay at
+    ``controller.mpc.kappa`` and ``controller.mpc.n_u``."""
+    if cfg.controller.name != "snmpc":
+        raise UserError(f"controller: the agent adapts the SNMPC, got controller={cfg.controller.name} (expected snmpc)")
+    if not cfg.rl.time_limit_s > 0:
+        raise UserError(f"rl.time_limit_s: expected > 0, got {cfg.rl.time_limit_s}")
+    sim = dataclasses.replace(cfg.sim, duration_s=cfg.rl.time_limit_s, stop_at_lap=cfg.rl.stop_at_lap)
+    cfg = dataclasses.replace(cfg, sim=sim)
+    mpc = build_controller(cfg)
+    assert isinstance(mpc, Mpc)
+    codec = ActionCodec(cfg.adapt.mode, mpc.s.N, mpc.kappa, mpc.n_u)
+    return AsnmpcEnv(build_loop(cfg, mpc), cfg.rl, codec)
 
 
 def rl_overrides(overrides: list[str] | None = None) -> list[str]:
@@ -28,3 +42,7 @@ def make_env(overrides: list[str] | None = None, **_: object) -> AsnmpcEnv:
     """``gymnasium.make("asnmpc/ASNMPC-v0", overrides=["adapt=kappa", ...])``."""
     cfg, _node = compose_config(rl_overrides(overrides))
     return build_env(cfg)
+
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point=make_env, disable_env_checker=True)

@@ -15,18 +15,13 @@ truncated at the first infeasible interval (when configured) or at the time limi
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
-from asnmpc.control.mpc import Mpc
 from asnmpc.rl.spaces import ActionCodec, observation_fields
-from asnmpc.sim.disturbance import NoiseProcess, SigmaRanges
-from asnmpc.sim.simulator import ClosedLoop, SimSettings
-from asnmpc.track.track import Track
-from asnmpc.vehicle.params import VehicleParams
+from asnmpc.sim.simulator import ClosedLoop
 
 OBS_CLIP = 10.0
 
@@ -44,24 +39,21 @@ class EnvSettings:
     random_start: bool = True
     ref_stride: int = 2
     stop_at_lap: bool = True  # evaluation runs a fixed duration instead
-    sigma_assumption: str = "accurate"  # or "fixed": the SNMPC keeps controller.mpc.sigma_w
 
 
 class AsnmpcEnv(gym.Env):
-    """The SNMPC in closed loop as an environment; its solver is built inside (nothing is pickled)."""
+    """The SNMPC in its closed loop as an environment. ``loop`` is the closed loop of every command (its
+    controller an SNMPC); the environment only re-seeds its noise, sets kappa and n_u, and reads what the
+    controller sees. Nothing is pickled: a worker builds its own loop and solver."""
 
     metadata = {"render_modes": []}
 
-    def __init__(self, track: Track, plant: VehicleParams, mpc: Mpc, sim: SimSettings, ranges: SigmaRanges, period_s: float,
-                 settings: EnvSettings, codec: ActionCodec) -> None:
+    def __init__(self, loop: ClosedLoop, settings: EnvSettings, codec: ActionCodec) -> None:
         super().__init__()
-        self.track, self.mpc, self.settings, self.codec = track, mpc, settings, codec
-        self.ranges, self.period_s = ranges, period_s
-        sim = dataclasses.replace(sim, duration_s=settings.time_limit_s, stop_at_lap=settings.stop_at_lap)
-        self._fixed_sigma = np.array(mpc.sigma)
-        self.loop = ClosedLoop(track, plant, mpc, sim, None, self._on_sigma, mpc.rti.vehicle)
-        n_p, ts = mpc.s.N, mpc.s.Ts
-        self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / sim.dt)), 1)
+        self.loop, self.settings, self.codec = loop, settings, codec
+        self.track, self.mpc = loop.track, loop.controller
+        n_p, ts = self.mpc.s.N, self.mpc.s.Ts
+        self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / loop.cfg.dt)), 1)
         self.ref_idx = np.arange(0, n_p + 1, settings.ref_stride)
         self.fields = observation_fields(len(self.ref_idx))
         self._scale = np.array([s for _, s in self.fields], dtype=np.float64)
@@ -75,41 +67,35 @@ class AsnmpcEnv(gym.Env):
         nvec = [int(v) for v in np.atleast_1d(getattr(space, "nvec", [getattr(space, "n", 1)]))]
         return {
             "observation": [{"name": n, "scale": s} for n, s in self.fields],
-            "action": {"mode": self.codec.mode, "nvec": nvec, "kappa_default": self.codec.kappa_default, "n_u_default": self.codec.n_u_default},
+            "action": {"mode": self.codec.mode, "nvec": nvec, "kappa": self.codec.kappa, "n_u": self.codec.n_u},
             "n_p": self.mpc.s.N,
             "ref_stride": self.settings.ref_stride,
             "n_switch_steps": self.n_switch,
         }
-
-    def _on_sigma(self, sig: dict[str, float]) -> None:
-        if self.settings.sigma_assumption == "fixed":
-            self.mpc.set_params(sigma=self._fixed_sigma)
-        else:
-            self.mpc.set_params(sigma=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
 
     def _observation(self) -> np.ndarray:
         x, ref = self.loop.x_est, self.loop.ref  # what the controller sees at its next call
         c, s = np.cos(x[2]), np.sin(x[2])
         dx, dy = ref.x[self.ref_idx] - x[0], ref.y[self.ref_idx] - x[1]
         ego = np.column_stack([c * dx + s * dy, -s * dx + c * dy, ref.v[self.ref_idx]]).ravel()
-        head = [x[3], x[4], x[5], x[6], x[7], *self._last, *self.mpc.sigma, self.mpc.kappa, self.mpc.n_u / self.mpc.s.N]
+        head = [x[3], x[4], x[5], x[6], x[7], *self._last, *self.mpc.sigma_w, self.mpc.kappa, self.mpc.n_u / self.mpc.s.N]
         obs = np.concatenate([head, ego]) / self._scale
         return np.clip(obs, -OBS_CLIP, OBS_CLIP).astype(np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """A new episode: the noise re-seeded (sigmas and draws), a start point along the lap (random with
+        ``random_start``), kappa and n_u at their fixed values. ``options`` may set ``noise_seed`` and ``start_s``."""
         super().reset(seed=seed)
         noise_seed = int(self.np_random.integers(2**31 - 1))
         if options and "noise_seed" in options:
             noise_seed = int(options["noise_seed"])
-        self.loop.noise = NoiseProcess(self.ranges, self.loop.n_steps, self.loop.cfg.dt, self.period_s, noise_seed) if self.ranges.ranges else None
         start = float(self.np_random.uniform(0.0, self.track.length)) if self.settings.random_start else self.loop.cfg.start_s
         if options and "start_s" in options:
             start = float(options["start_s"])
-        self.mpc.set_params(kappa=self.codec.kappa_default, n_u=self.codec.n_u_default)
+        self.mpc.set_params(kappa=self.codec.kappa, n_u=self.codec.n_u)
+        self.loop.reseed(noise_seed)
         self.loop.reset(start)
         self._last = np.zeros(4)
-        # The first sigma assignment happens on the first simulated step; set it now for the observation.
-        self._on_sigma(self.loop.noise.sigma_at(0) if self.loop.noise is not None else {"v_lon": 0.0, "v_lat": 0.0, "psi_dot": 0.0})
         return self._observation(), {"start_s": start, "noise_seed": noise_seed}
 
     def step(self, action):

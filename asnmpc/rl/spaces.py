@@ -10,6 +10,8 @@ import numpy as np
 from asnmpc.errors import UserError
 
 MODES = ("both", "kappa", "uph", "none")
+# The MPC parameters (``controller.mpc.<name>``) each mode adapts; the others stay fixed.
+ADAPTED = {"both": ("kappa", "n_u"), "kappa": ("kappa",), "uph": ("n_u",), "none": ()}
 KAPPA_STEPS = 21  # kappa = 0.0, 0.1, ..., 2.0
 
 
@@ -18,13 +20,14 @@ class ActionCodec:
     """Maps an action to (kappa, n_u) for one adaptation mode.
 
     both: MultiDiscrete([21, N_p]) -> kappa = 0.1 i, n_u = j + 1; kappa: Discrete(21) with n_u fixed;
-    uph: Discrete(N_p) with kappa fixed; none: Discrete(1), both fixed (the static SNMPC).
+    uph: Discrete(N_p) with kappa fixed; none: Discrete(1), both fixed (the static SNMPC). The fixed
+    values are ``kappa`` and ``n_u`` (nodes).
     """
 
     mode: str
     n_p: int
-    kappa_default: float
-    n_u_default: int
+    kappa: float
+    n_u: int
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -45,10 +48,10 @@ class ActionCodec:
         if self.mode == "both":
             return round(0.1 * int(a[0]), 10), int(a[1]) + 1
         if self.mode == "kappa":
-            return round(0.1 * int(a[0]), 10), self.n_u_default
+            return round(0.1 * int(a[0]), 10), self.n_u
         if self.mode == "uph":
-            return self.kappa_default, int(a[0]) + 1
-        return self.kappa_default, self.n_u_default
+            return self.kappa, int(a[0]) + 1
+        return self.kappa, self.n_u
 
 
 def observation_fields(n_ref: int) -> list[tuple[str, float]]:

@@ -46,15 +46,20 @@ class NoiseProcess:
     """Pre-drawn noise for a run of ``n_steps`` steps of ``dt`` seconds."""
 
     def __init__(self, ranges: SigmaRanges, n_steps: int, dt: float, period_s: float, seed: int) -> None:
+        self.ranges = ranges
         self.dt = dt
         self.n_steps = n_steps
         self.period_steps = max(int(round(period_s / dt)), 1)
-        n_periods = n_steps // self.period_steps + 1
+        self.reseed(seed)
+
+    def reseed(self, seed: int) -> None:
+        """Draw the sigma schedule and the standard-normal draws from ``seed``."""
+        n_periods = self.n_steps // self.period_steps + 1
         rng_sigma, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
-        lo = np.array([ranges.ranges.get(k, (0.0, 0.0))[0] for k in SIGMA_KEYS], dtype=float)
-        hi = np.array([ranges.ranges.get(k, (0.0, 0.0))[1] for k in SIGMA_KEYS], dtype=float)
+        lo = np.array([self.ranges.ranges.get(k, (0.0, 0.0))[0] for k in SIGMA_KEYS], dtype=float)
+        hi = np.array([self.ranges.ranges.get(k, (0.0, 0.0))[1] for k in SIGMA_KEYS], dtype=float)
         self.sigma_schedule = lo + (hi - lo) * rng_sigma.random((n_periods, len(SIGMA_KEYS)))
-        self._z = rng_noise.standard_normal((n_steps, NX))
+        self._z = rng_noise.standard_normal((self.n_steps, NX))
         self._z[:, 7] = 0.0
 
     def sigma_at(self, step: int) -> dict[str, float]:

@@ -141,8 +141,15 @@ class ClosedLoop:
         self.k = 0
         self.lap_time: float | None = None
         self.stop_reason: str | None = None
+        if self.sigma_listener is not None:
+            self.sigma_listener(self.noise.sigma_at(0) if self.noise is not None else dict.fromkeys(SIGMA_KEYS, 0.0))
         self._measure()
         return self.x.copy()
+
+    def reseed(self, seed: int) -> None:
+        """Draw the noise anew (sigma schedule and draws) from ``seed``; takes effect at the next ``reset``."""
+        if self.noise is not None:
+            self.noise.reseed(seed)
 
     def _measure(self) -> None:
         """Measurement, estimate and reference window for step ``k`` (from the current true state)."""
@@ -170,8 +177,8 @@ class ClosedLoop:
                 self.stop_reason = "duration"
                 break
             t = k * cfg.dt
-            if self.sigma_listener is not None and (k == 0 or (self.noise is not None and k % self.noise.period_steps == 0)):
-                self.sigma_listener(self.noise.sigma_at(k) if self.noise is not None else dict.fromkeys(SIGMA_KEYS, 0.0))
+            if self.sigma_listener is not None and self.noise is not None and k > 0 and k % self.noise.period_steps == 0:
+                self.sigma_listener(self.noise.sigma_at(k))
             x_est, ref = self.x_est, self.ref
             u, info = self.controller.step(x_est, ref)
             x_plant, u_plant = self.actuation.apply(x, u, x_est)

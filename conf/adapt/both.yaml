@@ -1,4 +1,2 @@
-# The agent adapts: both (paper Sec. IV-A). Fixed values for what it does not adapt.
+# The agent adapts kappa and the UPH (n_u nodes; T_u = n_u T_s) (paper Sec. IV-A).
 mode: both
-kappa_default: 0.42
-n_u_default: 25

@@ -1,4 +1,2 @@
-# The agent adapts: kappa (paper Sec. IV-A). Fixed values for what it does not adapt.
+# The agent adapts kappa; the UPH stays at controller.mpc.n_u (paper Sec. IV-A).
 mode: kappa
-kappa_default: 0.42
-n_u_default: 25

@@ -1,4 +1,2 @@
-# The agent adapts: none (paper Sec. IV-A). Fixed values for what it does not adapt.
+# The agent adapts nothing: the static SNMPC at controller.mpc.kappa and controller.mpc.n_u (paper Sec. IV-A).
 mode: none
-kappa_default: 0.42
-n_u_default: 25

@@ -1,4 +1,2 @@
-# The agent adapts: uph (paper Sec. IV-A). Fixed values for what it does not adapt.
+# The agent adapts the UPH (n_u nodes); kappa stays at controller.mpc.kappa (paper Sec. IV-A).
 mode: uph
-kappa_default: 0.42
-n_u_default: 25

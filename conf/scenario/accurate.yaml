@@ -1,5 +1,8 @@
+# @package _global_
 # The paper noise, re-drawn every 30 s; the SNMPC assumes the simulated sigmas.
-name: accurate
-disturbance: paper
-sigma_assumption: accurate
-sigma_w: null
+defaults:
+  - override /disturbance: paper
+
+scenario: accurate
+controller:
+  sigma_assumption: accurate

@@ -1,5 +1,8 @@
+# @package _global_
 # The larger ranges of the paper's feasibility study, with the accurate assumption.
-name: feasibility
-disturbance: feasibility
-sigma_assumption: accurate
-sigma_w: null
+defaults:
+  - override /disturbance: feasibility
+
+scenario: feasibility
+controller:
+  sigma_assumption: accurate

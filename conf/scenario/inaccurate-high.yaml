@@ -1,5 +1,10 @@
+# @package _global_
 # The paper noise; the SNMPC assumes 1.5 x each range's upper bound (it overestimates every sigma).
-name: inaccurate-high
-disturbance: paper
-sigma_assumption: fixed
-sigma_w: [1.5, 1.5, 0.12]
+defaults:
+  - override /disturbance: paper
+
+scenario: inaccurate-high
+controller:
+  sigma_assumption: fixed
+  mpc:
+    sigma_w: [1.5, 1.5, 0.12]
