@@ -84,7 +84,7 @@ def tracks_show(name: str, overrides: Optional[list[str]] = OverridesArg) -> Non
 def tracks_plot(name: str, out: Optional[Path] = typer.Option(None, help="PNG file (default: NAME.png here)."), overrides: Optional[list[str]] = OverridesArg) -> None:
     """Write a PNG of the borders with the race line coloured by speed."""
     from asnmpc.experiments.build import planning_ggv, track_library
-    from asnmpc.experiments.track_plot import plot_track
+    from asnmpc.analysis.track_plot import plot_track
 
     cfg, _, _ = _compose({}, overrides)
     track = track_library(cfg).load(name, planning_ggv(cfg), cfg.track.v_top_mps)
@@ -136,23 +136,27 @@ def simulate(
 def eval_(
     track: list[str] = typer.Option(["modena"], help="Track(s); repeat the option for several."),
     scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, inaccurate-low, inaccurate-high, feasibility (repeatable)."),
-    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help="nmpc, ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph (repeatable)."),
+    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help="nmpc, ssnmpc, ssnmpc-k<kappa>-n<n_u>, asnmpc, asnmpc-kappa, asnmpc-uph (repeatable)."),
     seeds: int = typer.Option(5, help="Seeds per job; every controller faces the same noise for a seed."),
     policy: Optional[Path] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents)."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address (default: start a local Ray)."),
-    resume: Optional[Path] = typer.Option(None, help="Finish an interrupted eval folder (skips finished jobs)."),
+    resume: Optional[Path] = typer.Option(None, help="Finish an interrupted eval folder (skips finished jobs); the same options."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """Compare controllers over seeds: runs.csv, summary.csv (gain over ssnmpc), plots."""
-    from asnmpc.experiments.evaluate import evaluate, plan
+    from asnmpc.experiments.evaluate import evaluate, open_study, plan, study_label
+    from asnmpc.experiments.jobs import validate
 
-    if resume is not None and not (resume / "jobs").is_dir() and not (resume / "config.yaml").is_file():
-        raise UserError(f"--resume {resume}: not an eval folder")
     base = list(overrides or [])
     jobs = plan(controller, scenario, track, seeds, str(policy) if policy else None)
-    folder, runs, summary = evaluate(jobs, base, "eval", resume, executor, workers, address)
+    spec = {"controllers": list(controller), "scenarios": list(scenario), "tracks": list(track), "seeds": list(range(seeds)),
+            "policy": str(policy) if policy else None, "executor": executor}
+    resumed = open_study("eval", base, spec, study_label(jobs), resume) if resume is not None else None  # checks only
+    validate(jobs, base)
+    folder = resumed or open_study("eval", base, spec, study_label(jobs), None)
+    runs, summary = evaluate(jobs, base, folder, executor, workers, address)
     cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "max_abs_e_lat_m_ci95", "rms_e_lat_m", "infeasible_calls",
             "constraint_violations", "laps_completed", "early_stops", "improvement_max_e_lat_pct"]
     console.print(_table("eval: mean over seeds (ci95 = half-width); improvement in max |e_lat| over ssnmpc [%]", summary[cols].to_dict("records")))
@@ -162,48 +166,28 @@ def eval_(
 @app.command()
 def ablate(
     seeds: int = typer.Option(5, help="Seeds per job."),
-    quick: bool = typer.Option(False, help="Check the pipeline: 20 s runs, 1 seed, monteblanco and modena."),
+    quick: bool = typer.Option(False, help="Check the pipeline: 20 s runs, 1 seed, monteblanco and modena, nominal and accurate."),
     controller: Optional[list[str]] = typer.Option(None, help="Override the controllers (default: ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph)."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address."),
-    resume: Optional[Path] = typer.Option(None, help="Finish an interrupted ablate folder (skips finished jobs, same tables)."),
+    resume: Optional[Path] = typer.Option(None, help="Finish an interrupted ablate folder (skips finished jobs, grid included); the same options."),
     study: str = typer.Option("paper", help="paper, or static-grid: first find the best static (kappa, N_u) on monteblanco."),
     grid_seeds: Optional[int] = typer.Option(None, help="Seeds per pair of the static grid (default: --seeds)."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """The paper's study: controllers x {nominal, accurate, inaccurate} x {monteblanco, modena, lvms} x seeds,
-    plus the feasibility, inaccurate-low and inaccurate-high scenarios on monteblanco; tables, plots and report.md beside the paper's numbers."""
-    from asnmpc.experiments.evaluate import evaluate, plan
-    from asnmpc.experiments.report import write_report
+    plus the feasibility, inaccurate-low and inaccurate-high scenarios on monteblanco; tables, plots and
+    report.md beside the paper's numbers."""
+    from asnmpc.experiments.ablate import CONTROLLERS, AblationSpec, run_ablation
 
-    from asnmpc.atomic import write_text_atomic
-    from asnmpc.experiments import plots
-    from asnmpc.experiments.static_grid import best_static, grid_controllers, grid_table
-
-    if study not in ("paper", "static-grid"):
-        raise UserError(f"--study: expected paper or static-grid, got '{study}'")
-    controllers = list(controller or ["ssnmpc", "asnmpc", "asnmpc-kappa", "asnmpc-uph"])
-    tracks = ["monteblanco", "modena"] if quick else ["monteblanco", "modena", "lvms"]
-    scenarios = ["nominal", "accurate"] if quick else ["nominal", "accurate", "inaccurate"]
-    n_seeds = 1 if quick else seeds
+    if seeds < 1:
+        raise UserError(f"--seeds: expected at least 1, got {seeds}")
+    spec = AblationSpec(study, tuple(controller or CONTROLLERS), seeds, seeds if grid_seeds is None else grid_seeds, quick)
     base = (["sim.duration_s=20"] if quick else []) + list(overrides or [])
-    if study == "static-grid":
-        grid = grid_controllers(quick)
-        g_seeds = 1 if quick else (seeds if grid_seeds is None else grid_seeds)
-        if g_seeds < 1:
-            raise UserError(f"--grid-seeds: expected at least 1, got {g_seeds}")
-        folder, runs, _ = evaluate(plan(grid, ["accurate"], ["monteblanco"], g_seeds, None), base, "ablate-grid", None, executor, workers, address)
-        table = grid_table(runs)
-        write_text_atomic(folder / "grid.csv", table.to_csv(index=False))
-        plots.static_grid(table, folder / "plots" / "grid_map.png")
-        tuned = best_static(table)
-        console.print(f"best static pair on monteblanco (accurate): {tuned} (grid in {folder})")
-        controllers.append(tuned)
-    extra = ["feasibility"] if quick else ["feasibility", "inaccurate-low", "inaccurate-high"]
-    jobs = plan(controllers, scenarios, tracks, n_seeds, None) + plan(controllers, extra, ["monteblanco"], n_seeds, None)
-    folder, runs, summary = evaluate(jobs, base, "ablate", resume, executor, workers, address)
-    report = write_report(folder, runs, summary)
+    folder, runs, summary, report = run_ablation(
+        spec, base, resume, executor, workers, address,
+        on_grid=lambda name, grid: console.print(f"best static pair on monteblanco (accurate): {name} (grid in {grid})"))
     cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "infeasible_calls", "laps_completed", "early_stops", "improvement_max_e_lat_pct"]
     console.print(_table("ablate: mean over seeds; improvement in max |e_lat| over ssnmpc [%]", summary[cols].to_dict("records")))
     console.print(f"report: {report}")
@@ -221,14 +205,14 @@ def train(
 ) -> None:
     """Train the look-ahead PPO agent that adapts kappa and T_u (default: SNMPC, paper noise, monteblanco)."""
     from asnmpc.experiments.config import check_effective
-    from asnmpc.experiments.rl_env import rl_overrides
+    from asnmpc.experiments.env_factory import rl_overrides
     from asnmpc.experiments.train import run_training
 
     extra = [f"seed={seed}"] if seed is not None else []
     extra += [f"ppo.total_steps={steps}"] if steps is not None else []
     cfg, node, ov = _compose({"track": track, "adapt": adapt}, rl_overrides([*extra, *(overrides or [])]))
     check_effective(cfg, list(overrides or []), "train")
-    folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps)
+    folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print)
     console.print(f"policy: {folder / 'policy.zip'} (best: {folder / 'best.zip'}); run folder: {folder}")
 
 

@@ -1,13 +1,25 @@
-"""Where the project's folders are: shipped configs and tracks, the user's tracks, caches and runs."""
+"""Where the project's folders are: shipped configs and tracks, the user's tracks, caches and runs.
+
+In a checkout (an editable install) ``conf/`` and ``tracks/`` sit at the top of the repository; an
+installed wheel carries them inside the package as ``asnmpc/conf`` and ``asnmpc/tracks``.
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-CONF_DIR = REPO_ROOT / "conf"
-BUILTIN_TRACKS_DIR = REPO_ROOT / "tracks"
+PACKAGE_DIR = Path(__file__).resolve().parent
+_INSTALLED = (PACKAGE_DIR / "conf").is_dir()
+# The checkout's root, or None for an installed wheel (no git revision, runs go to the working folder).
+REPO_ROOT: Path | None = None if _INSTALLED else PACKAGE_DIR.parent
+CONF_DIR = PACKAGE_DIR / "conf" if _INSTALLED else PACKAGE_DIR.parent / "conf"
+BUILTIN_TRACKS_DIR = PACKAGE_DIR / "tracks" if _INSTALLED else PACKAGE_DIR.parent / "tracks"
+
+
+def runs_home() -> Path:
+    """Default runs folder: ``runs/`` in the checkout, else ``runs/`` in the working folder."""
+    return (REPO_ROOT if REPO_ROOT is not None else Path.cwd()) / "runs"
 
 
 def data_home() -> Path:

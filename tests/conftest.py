@@ -6,11 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from asnmpc.paths import REPO_ROOT
 from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.params import VehicleParams
 
-SHARED = REPO_ROOT.parent / "shared" / "tracks" / "tum-control"
+SHARED = Path(__file__).resolve().parent.parent.parent / "shared" / "tracks" / "tum-control"
 
 
 @pytest.fixture(autouse=True)

@@ -135,7 +135,14 @@ def test_bench_quality_imports_the_line_into_its_run_folder(shared_dir, tmp_path
     assert r.returncode == 0, r.stderr
     (folder,) = (tmp_path / "bench").iterdir()
     table = pd.read_csv(folder / "quality.csv")
-    assert list(table.disturbance) == ["none", "quality"] and (table.max_abs_e_lat_m >= 0).all()
+    assert list(table.disturbance) == ["none", "quality"]
+    met = (table.max_abs_e_lat_m <= table.target_max_m) & (table.rms_e_lat_m <= table.target_rms_m) & (table.failed_calls == 0)
+    assert (table.met == met).all()
+    robust = pd.read_csv(folder / "robustification.csv")
+    assert sorted(zip(robust.kappa, robust.seed)) == [(0.03, 1), (0.03, 2), (0.42, 1), (0.42, 2)]
+    verdict = json.loads((folder / "robustification.json").read_text())
+    m = robust.groupby("kappa").max_abs_e_lat_m.mean()
+    assert verdict["max_ratio"] == pytest.approx(m[0.42] / m[0.03])
     assert (folder / "tracks" / "mb_real.yaml").is_file() and (folder / "config.yaml").is_file()
 
 
@@ -143,3 +150,17 @@ def test_bench_quality_without_the_line_files_is_one_error_line(tmp_path):
     r = run_cli("bench", "--quality", "--line-dir", str(tmp_path / "nowhere"), f"paths.runs_dir={tmp_path}")
     assert r.returncode == 2 and "track_monteblanco.json" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "bench").exists()
+
+
+@pytest.mark.slow
+def test_bench_quality_meets_the_authors_loop_targets(shared_dir, tmp_path):
+    """The whole check on the real Monteblanco line (about 1 min): the paper's W under sim=paper tracks
+    within the authors' figures, and kappa 0.42 costs at most 10 % against 0.03 with fewer steps h > 1."""
+    r = run_cli("bench", "--quality", "--line-dir", str(shared_dir), f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "bench").iterdir()
+    table = pd.read_csv(folder / "quality.csv").set_index("disturbance")
+    assert table.loc["none", "max_abs_e_lat_m"] <= 0.80 and table.loc["none", "rms_e_lat_m"] <= 0.20
+    assert table.loc["quality", "max_abs_e_lat_m"] <= 0.80 and table.loc["quality", "rms_e_lat_m"] <= 0.25
+    assert (table.failed_calls == 0).all()
+    assert json.loads((folder / "robustification.json").read_text())["met"]

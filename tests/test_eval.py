@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from asnmpc.experiments.tables import paired_bootstrap, summarize
+from asnmpc.analysis.tables import paired_bootstrap, summarize
 from asnmpc.sim.metrics import summarize as run_summary
 
 FAST = ["sim.duration_s=4"]
@@ -35,16 +35,32 @@ def test_metrics_on_a_synthetic_log():
     assert s["lap_completed"] and s["lap_time_s"] == 19.0
 
 
-def test_paired_bootstrap_and_summary_gain():
-    base = np.array([1.0, 2.0, 3.0, 4.0])
-    gain, lo, hi = paired_bootstrap(base, 0.8 * base)
-    assert gain == pytest.approx(20.0) and lo == pytest.approx(20.0) and hi == pytest.approx(20.0)
+def test_paired_bootstrap_against_the_delta_method():
+    """Seeds with a common difficulty (base spread 1-3 m) and a 10 % gain with 5 % seed-to-seed noise: the
+    paired interval holds the true gain, has about the width of the delta method's normal interval, and is
+    far narrower than an interval that ignored the pairing would be."""
+    rng = np.random.default_rng(7)
+    base = rng.uniform(1.0, 3.0, 40)
+    other = base * (0.9 + 0.05 * rng.standard_normal(40))
+    gain, lo, hi = paired_bootstrap(base, other, n=20_000)
+    assert gain == pytest.approx(100 * (base.mean() - other.mean()) / base.mean())
+    assert lo < 10.0 < hi
+    # Delta method for g = 100 (1 - mean(o) / mean(b)) over paired seeds.
+    r = other.mean() / base.mean()
+    se = 100 * np.std(other - r * base, ddof=1) / np.sqrt(len(base)) / base.mean()
+    assert hi - lo == pytest.approx(2 * 1.96 * se, rel=0.25)
+    unpaired = 100 * np.sqrt(np.var(base, ddof=1) + np.var(other, ddof=1)) / np.sqrt(len(base)) / base.mean()
+    assert hi - lo < 0.5 * 2 * 1.96 * unpaired
+    assert np.isnan(paired_bootstrap(base[:1], other[:1])[1])
+
+
+def test_summary_gain_is_paired_by_seed():
     runs = pd.DataFrame([
         {"controller": c, "scenario": "accurate", "track": "x", "seed": s, "max_abs_e_lat_m": v, "rms_e_lat_m": 0.1, "p95_abs_e_lat_m": 0.1,
          "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": 0, "solve_ms_mean": 1.0, "solve_ms_p99": 2.0,
          "lap_completed": True, "lap_time_s": 100.0, "stop_reason": "duration"}
-        for c, f in (("ssnmpc", 1.0), ("asnmpc", 0.5)) for s, v in enumerate(np.array([1.0, 2.0]) * f)])
-    sm = summarize(runs).set_index("controller")
+        for c, vals in (("ssnmpc", [1.0, 2.0]), ("asnmpc", [0.5, 1.0, 100.0])) for s, v in enumerate(vals)])
+    sm = summarize(runs).set_index("controller")  # asnmpc's seed 2 has no ssnmpc partner: it must not count
     assert sm.loc["asnmpc", "improvement_max_e_lat_pct"] == pytest.approx(50.0)
     assert np.isnan(sm.loc["ssnmpc", "improvement_max_e_lat_pct"])
 
@@ -101,7 +117,10 @@ def test_quick_ablate_end_to_end(tmp_path):
     runs = pd.read_csv(folder / "runs.csv")
     assert set(runs.track) == {"monteblanco", "modena"} and set(runs.scenario) == {"nominal", "accurate", "feasibility"}
     report = (folder / "report.md").read_text()
-    assert "18.73 %" in report and "Feasibility study" in report and "boxplot" in report
+    feas = runs[runs.scenario == "feasibility"].groupby("controller").infeasible_calls.mean()
+    for c, mean in feas.items():
+        assert f"| {c} | monteblanco | {mean:.1f} |" in report
+    assert "n/a (not run)" in report and "boxplot" in report  # no agent ran: its claims have no number
 
 
 @pytest.mark.parametrize(
@@ -134,11 +153,12 @@ def test_mismatched_policy_is_one_line(tmp_path):
 def test_static_grid_study_adds_the_tuned_pair(tmp_path):
     r = run_cli("ablate", "--quick", "--study", "static-grid", "--controller", "ssnmpc", "sim.duration_s=2", f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
-    (grid,) = (tmp_path / "ablate-grid").iterdir()
+    (folder,) = (tmp_path / "ablate").iterdir()
+    grid = folder / "grid"
     grid_runs = pd.read_csv(grid / "runs.csv")
     assert set(grid_runs.controller) == {"ssnmpc-k0-n5", "ssnmpc-k0-n25", "ssnmpc-k1-n5", "ssnmpc-k1-n25"}
-    best = grid_runs.sort_values("max_abs_e_lat_m").iloc[0]
-    (folder,) = (tmp_path / "ablate").iterdir()
+    # The rule, computed here: fewest early stops, then fewest infeasible calls, then the smallest error.
+    ranked = grid_runs.assign(early=grid_runs.stop_reason != "duration").sort_values(["early", "infeasible_calls", "max_abs_e_lat_m"])
     runs = pd.read_csv(folder / "runs.csv")
     tuned = sorted(set(runs.controller) - {"ssnmpc"})
     assert len(tuned) == 1 and tuned[0] in set(grid_runs.controller)
@@ -149,8 +169,7 @@ def test_static_grid_study_adds_the_tuned_pair(tmp_path):
     mean_e = grid_runs.groupby("controller").max_abs_e_lat_m.mean()
     assert np.allclose(table.sort_values(["kappa", "n_u"]).max_abs_e_lat_m, [mean_e[f"ssnmpc-k{k:g}-n{n}"] for k, n in [(0, 5), (0, 25), (1, 5), (1, 25)]])
     assert (grid / "plots" / "grid_map.png").stat().st_size > 5000
-    if (grid_runs.stop_reason == "duration").all() and (grid_runs.infeasible_calls == 0).all():
-        assert tuned[0] == best.controller
+    assert tuned[0] == ranked.iloc[0].controller
 
 
 def test_executor_local_pool_runs_jobs_in_parallel():

@@ -12,7 +12,7 @@ import pytest
 import asnmpc.rl  # noqa: F401  (registers asnmpc/ASNMPC-v0)
 from asnmpc.errors import UserError
 from asnmpc.experiments.config import compose_config
-from asnmpc.experiments.rl_env import build_env, rl_overrides
+from asnmpc.experiments.env_factory import build_env, rl_overrides
 from asnmpc.rl.policy import check_layout
 from asnmpc.rl.spaces import ActionCodec
 from asnmpc.track.track import Track
@@ -188,3 +188,11 @@ def test_shipped_agent_matches_the_environment_layout():
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action)
+
+
+def test_training_rounds_its_target_up_to_whole_rollouts_and_says_so(tmp_path):
+    r = _train(tmp_path, "--steps", "12", *TINY, "ppo.eval_every=0", f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    assert "training 16 steps: 12 rounded up to whole rollouts of 8 steps x 1 worker(s)" in r.stdout
+    (folder,) = (tmp_path / "train").iterdir()
+    assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 16

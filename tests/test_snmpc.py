@@ -173,7 +173,7 @@ def test_kappa_and_uph_change_at_run_time_without_rebuild(vehicle, corner, setti
     assert (mpc.rti._fc.f, mpc.rti._fv.f) == functions
 
 
-@pytest.mark.parametrize("bad", [{"kappa": -0.1}, {"n_u": 39}, {"n_u": -1}, {"sigma": [0.1, -0.2, 0.0]}, {"sigma": [0.1, 0.2]}])
+@pytest.mark.parametrize("bad", [{"kappa": -0.1}, {"n_u": 39}, {"n_u": -1}, {"sigma_w": [0.1, -0.2, 0.0]}, {"sigma_w": [0.1, 0.2]}])
 def test_bad_parameters_are_clear_errors(vehicle, settings, bad):
     mpc = Mpc(vehicle, settings, cache_home() / "solvers", stochastic=True)
     with pytest.raises(UserError):

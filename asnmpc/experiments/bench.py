@@ -72,8 +72,8 @@ def rl_row(cfg: AppConfig, workers: int, steps: int) -> dict:
 
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    from asnmpc.experiments.rl_env import build_env
-    from asnmpc.rl.train import worker
+    from asnmpc.experiments.env_factory import build_env
+    from asnmpc.rl.ppo import worker
 
     factories = [worker(functools.partial(build_env, cfg)) for _ in range(workers)]
     vec = SubprocVecEnv(factories, start_method="fork") if workers > 1 else DummyVecEnv(factories)

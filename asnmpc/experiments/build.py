@@ -10,7 +10,7 @@ from asnmpc.control.baseline import PurePursuitPI
 from asnmpc.control.base import Controller
 from asnmpc.control.mpc import Mpc
 from asnmpc.errors import UserError
-from asnmpc.paths import REPO_ROOT, cache_home, data_home
+from asnmpc.paths import cache_home, data_home, runs_home
 from asnmpc.sim.disturbance import NoiseProcess, SigmaRanges
 from asnmpc.sim.simulator import ClosedLoop
 from asnmpc.track.library import TrackLibrary
@@ -23,7 +23,7 @@ ASSUMPTIONS = ("accurate", "fixed")
 
 
 def runs_root(cfg: AppConfig) -> Path:
-    return Path(cfg.paths.runs_dir) if cfg.paths.runs_dir else REPO_ROOT / "runs"
+    return Path(cfg.paths.runs_dir) if cfg.paths.runs_dir else runs_home()
 
 
 def cache_dir(cfg: AppConfig) -> Path:
@@ -76,6 +76,7 @@ def sigma_ranges(d: DisturbanceConfig) -> SigmaRanges:
 def build_noise(cfg: AppConfig, seed: int) -> NoiseProcess | None:
     """The noise process of the disturbance config, or None for a noise-free run."""
     ranges = sigma_ranges(cfg.disturbance)
+    cfg.sim.check()
     if cfg.disturbance.period_s <= 0:
         raise UserError(f"disturbance.period_s: expected > 0, got {cfg.disturbance.period_s}")
     if not ranges.ranges or all(hi == 0 for _, hi in ranges.ranges.values()):

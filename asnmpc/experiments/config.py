@@ -99,9 +99,10 @@ class PpoConfig:
     clip_range: float = 0.2
     ent_coef: float = 0.0
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
-    total_steps: int = 20_000
+    total_steps: int = 20_000  # rounded up to whole rollouts of n_steps x workers
     checkpoint_every: int = 1_000
     eval_every: int = 2_000
+    eval_episodes: int = 1  # deterministic episodes per evaluation, from the same seed each time
 
 
 @dataclass

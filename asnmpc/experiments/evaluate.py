@@ -2,21 +2,22 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
 import pandas as pd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from asnmpc.atomic import write_atomic
+from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
-from asnmpc.experiments import plots
+from asnmpc.analysis import plots
 from asnmpc.experiments.build import build_track, runs_root
-from asnmpc.experiments.config import compose_config, to_yaml
-from asnmpc.experiments.executor import run_all
+from asnmpc.experiments.config import compose_config, override_keys, to_yaml
+from asnmpc.experiments.executor import check_executor, run_all
 from asnmpc.experiments.jobs import Job, run_job, validate
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
-from asnmpc.experiments.tables import collect_runs, summarize
+from asnmpc.analysis.tables import collect_runs, summarize
 from asnmpc.vehicle.ggv import Ggv
 
 
@@ -83,16 +84,46 @@ def draw(folder: Path, runs: pd.DataFrame, base: list[str]) -> list[Path]:
     return out
 
 
-def evaluate(jobs: list[Job], base: list[str], command: str, folder: Path | None, executor: str, workers: int | None, address: str | None,
-             show: bool = True) -> tuple[Path, pd.DataFrame, pd.DataFrame]:
-    """Validate everything first, then run the jobs into ``folder`` (new unless resuming), then tables and plots."""
-    validate(jobs, base)
-    if folder is None:
-        cfg, node = compose_config(base)
-        track = Path(jobs[0].track).stem if len({j.track for j in jobs}) == 1 else "tracks"
-        folder = persistent_run_folder(runs_root(cfg), command, track, cfg.tag)
-        write_provenance(folder, to_yaml(node), base, collect_meta({"seeds": sorted({j.seed for j in jobs})}, sys.argv))
+PLAN = "plan.json"
+
+
+def open_study(command: str, base: list[str], spec: dict, label: str, resume: Path | None) -> Path:
+    """The folder of a study: a new ``runs/<command>/<stamp>_<label>/`` with its provenance and ``plan.json``
+    (``spec``: what the study runs, and ``base``), or ``resume``, which must be a folder of the same
+    command whose plan is this one. Bad input writes nothing."""
+    check_executor(spec.get("executor", "local"))
+    # Where outputs go (paths.*) and how jobs run (executor) do not change a result; the rest must match.
+    results_base = [o for o in base if not override_keys([o]) or not next(iter(override_keys([o]))).startswith("paths.")]
+    plan_doc = {"command": command, "base": results_base, **{k: v for k, v in spec.items() if k != "executor"}}
+    if resume is not None:
+        resume = Path(resume)
+        if not (resume / PLAN).is_file():
+            what = "does not exist" if not resume.exists() else f"has no {PLAN}"
+            raise UserError(f"--resume {resume}: {what} (expected a folder that asnmpc {command} created)")
+        stored = json.loads((resume / PLAN).read_text())
+        if stored.get("command") != command:
+            raise UserError(f"--resume {resume}: a folder of asnmpc {stored.get('command')}, not of asnmpc {command}")
+        diff = sorted(k for k in set(stored) | set(plan_doc) if stored.get(k) != plan_doc.get(k))
+        if diff:
+            raise UserError(f"--resume {resume}: it holds another study (differs in {', '.join(diff)}); resume it with the options it was started with")
+        return resume
+    cfg, node = compose_config(base)
+    folder = persistent_run_folder(runs_root(cfg), command, label, cfg.tag)
+    write_provenance(folder, to_yaml(node), base, collect_meta({"seeds": spec.get("seeds", [])}, sys.argv))
+    write_text_atomic(folder / PLAN, json.dumps(plan_doc, indent=2))
+    return folder
+
+
+def study_label(jobs: list[Job]) -> str:
+    """The track of the jobs, or ``tracks`` for several."""
+    return Path(jobs[0].track).stem if len({j.track for j in jobs}) == 1 else "tracks"
+
+
+def evaluate(jobs: list[Job], base: list[str], folder: Path, executor: str, workers: int | None, address: str | None,
+             show: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Run the jobs not yet finished in ``folder``, then write its tables and plots."""
+    folder.mkdir(parents=True, exist_ok=True)
     execute(jobs, base, folder, executor, workers, address, show)
     runs, summary = write_tables(folder)
     draw(folder, runs, base)
-    return folder, runs, summary
+    return runs, summary

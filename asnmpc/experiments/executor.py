@@ -16,6 +16,11 @@ from asnmpc.threads import single_thread
 EXECUTORS = ("local", "ray", "slurm")
 
 
+def check_executor(executor: str) -> None:
+    if executor not in EXECUTORS:
+        raise UserError(f"unknown executor '{executor}' (known: {', '.join(EXECUTORS)})")
+
+
 def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", workers: int | None = None, address: str | None = None) -> Iterator:
     """Yield ``fn(*a)`` for each ``a`` in ``args`` as the jobs finish."""
     args = list(args)

@@ -18,7 +18,7 @@ from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.build import build_controller, build_loop, build_track
 from asnmpc.experiments.config import check_effective, compose_config, to_yaml
-from asnmpc.experiments.rl_env import build_env
+from asnmpc.experiments.env_factory import build_env
 from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
 

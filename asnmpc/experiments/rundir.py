@@ -27,6 +27,8 @@ PACKAGES = ("asnmpc", "casadi", "numpy", "scipy", "daqp", "pandas", "torch", "st
 
 
 def _git(*args: str) -> str | None:
+    if REPO_ROOT is None:
+        return None
     try:
         out = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):

@@ -12,11 +12,13 @@ from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
-from asnmpc.experiments.plots import learning_curve
-from asnmpc.experiments.rl_env import build_env
+from asnmpc.analysis.plots import learning_curve
+from asnmpc.experiments.env_factory import build_env
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import write_layout
-from asnmpc.rl.train import train
+from asnmpc.rl.ppo import train
+
+EVAL_SEED = 12345
 
 
 def ppo_kwargs(cfg: AppConfig) -> dict:
@@ -28,35 +30,52 @@ def ppo_kwargs(cfg: AppConfig) -> dict:
     }
 
 
+def whole_rollouts(total_steps: int, n_steps: int, n_envs: int) -> int:
+    """``total_steps`` rounded up to whole rollouts: PPO collects ``n_steps`` on each of ``n_envs`` workers."""
+    rollout = n_steps * n_envs
+    return -(-total_steps // rollout) * rollout
+
+
 def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume: Path | None = None, show: bool = True,
-                 total_steps: int | None = None) -> Path:
+                 total_steps: int | None = None, say=print) -> Path:
     """Train in a new folder, or continue the one given by ``resume`` with its own config.
 
-    ``total_steps`` raises the target of a resumed training (a training continued over sessions).
+    ``total_steps`` raises the target of a resumed training (a training continued over sessions). The
+    target is rounded up to whole rollouts, and ``say`` is told when it is.
     """
     if resume is not None:
         resume = Path(resume)
-        if not (resume / "config.yaml").is_file():
-            raise UserError(f"--resume {resume}: not a training run folder (no config.yaml)")
+        if not (resume / "config.yaml").is_file() or not (resume / "train.json").is_file():
+            raise UserError(f"--resume {resume}: not a training run folder (expected config.yaml and train.json in it)")
         cfg, node = load_config(resume / "config.yaml")
         if total_steps is not None:
             cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, total_steps=total_steps))
         folder = resume
+        n_envs = json.loads((folder / "train.json").read_text())["n_envs"]
     else:
-        if cfg.ppo.total_steps < 1:
-            raise UserError(f"ppo.total_steps: expected >= 1, got {cfg.ppo.total_steps}")
         if n_envs < 1:
             raise UserError(f"--n-envs: expected >= 1, got {n_envs}")
         probe = build_env(cfg)  # fail on bad input before a folder exists; also gives the layout
+        folder = None
+    p = cfg.ppo
+    for key in ("total_steps", "n_steps", "batch_size", "n_epochs", "checkpoint_every", "eval_episodes"):
+        if getattr(p, key) < 1:
+            raise UserError(f"ppo.{key}: expected >= 1, got {getattr(p, key)}")
+    if p.eval_every < 0:
+        raise UserError(f"ppo.eval_every: expected >= 0 (0: no evaluation), got {p.eval_every}")
+    target = whole_rollouts(p.total_steps, p.n_steps, n_envs)
+    if target != p.total_steps:
+        say(f"training {target} steps: {p.total_steps} rounded up to whole rollouts of {p.n_steps} steps x {n_envs} worker(s)")
+    if folder is None:
         folder = persistent_run_folder(runs_root(cfg), "train", Path(cfg.track.name).stem, cfg.adapt.mode, cfg.tag)
-        write_provenance(folder, to_yaml(node), overrides, collect_meta({"seed": cfg.seed, "eval_seed": 12345}, sys.argv))
+        write_provenance(folder, to_yaml(node), overrides, collect_meta({"seed": cfg.seed, "eval_seed": EVAL_SEED}, sys.argv))
         write_layout(folder, probe.layout())
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
-    n_envs = json.loads((folder / "train.json").read_text())["n_envs"] if resume is not None else n_envs
-    make_env = functools.partial(build_env, dataclasses.replace(cfg))
+    make_env = functools.partial(build_env, cfg)
+    eval_cfg = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, random_start=False))
     try:
-        train(folder, make_env, n_envs, cfg.ppo.total_steps, ppo_kwargs(cfg), cfg.seed, cfg.ppo.checkpoint_every, cfg.ppo.eval_every,
-              resume=resume is not None, show=show)
+        train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
+              functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show)
     finally:
         learning_curve(folder, folder / "learning_curve.png")
     return folder

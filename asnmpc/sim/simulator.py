@@ -53,6 +53,23 @@ class SimSettings:
     reference: str = "arc_length"
     reference_from: str = "true"
 
+    def check(self) -> None:
+        """A ``UserError`` for settings no loop can run with."""
+        for key in ("dt", "duration_s"):
+            val = getattr(self, key)
+            if not (np.isfinite(val) and val > 0):
+                raise UserError(f"sim.{key}: expected a positive number of seconds, got {val}")
+        if self.duration_s < self.dt:
+            raise UserError(f"sim.duration_s: expected at least one step of sim.dt = {self.dt} s, got {self.duration_s}")
+        if self.substeps < 1:
+            raise UserError(f"sim.substeps: expected at least 1, got {self.substeps}")
+        if self.reference_from not in REFERENCE_FROM:
+            raise UserError(f"sim.reference_from: expected one of {', '.join(REFERENCE_FROM)}, got '{self.reference_from}'")
+        if self.reference not in REFERENCES:
+            raise UserError(f"sim.reference: expected one of {', '.join(REFERENCES)}, got '{self.reference}'")
+        if not (np.isfinite(self.off_track_margin_m) and self.off_track_margin_m >= 0):
+            raise UserError(f"sim.off_track_margin_m: expected a distance >= 0 m, got {self.off_track_margin_m}")
+
 
 @dataclass
 class SimResult:
@@ -78,13 +95,10 @@ def initial_state(track: Track, s0: float, vehicle: VehicleParams) -> np.ndarray
 def make_planner(track: Track, settings: SimSettings, n_points: int, dt: float, vehicle: VehicleParams) -> Planner | ArcLengthPlanner:
     """The reference window that ``settings.reference`` names, for a controller that wants ``n_points``
     points ``dt`` apart; ``vehicle`` is what the re-timing planner accelerates with."""
+    settings.check()
     if settings.reference == "arc_length":
         return ArcLengthPlanner(track, n_points, dt)
-    if settings.reference == "retimed":
-        return Planner(track, n_points, dt, net_acceleration_max(vehicle))
-    if settings.reference == "timed":
-        return Planner(track, n_points, dt)
-    raise UserError(f"sim.reference: expected one of {', '.join(REFERENCES)}, got '{settings.reference}'")
+    return Planner(track, n_points, dt, net_acceleration_max(vehicle) if settings.reference == "retimed" else None)
 
 
 class ClosedLoop:
@@ -102,10 +116,7 @@ class ClosedLoop:
         """``sigma_listener`` is told the noise's sigmas at the start and whenever they are re-drawn
         (all zero without noise): the hook for a controller that assumes the simulated sigmas.
         ``planner_vehicle``: the vehicle the re-timing planner accelerates with (default: the plant)."""
-        if settings.reference_from not in REFERENCE_FROM:
-            raise UserError(f"sim.reference_from: expected one of {', '.join(REFERENCE_FROM)}, got '{settings.reference_from}'")
-        if settings.substeps < 1:
-            raise UserError(f"sim.substeps: expected at least 1, got {settings.substeps}")
+        settings.check()
         self.track = track
         self.plant = plant
         self.controller = controller

@@ -93,9 +93,7 @@ class Planner:
         self.dt = dt
         self.a_max = a_max
         self.projector = Projector(track)
-        # Time of arrival along the lap at the reference speed (trapezoidal in 1/v), for s(t).
-        v_next = np.roll(track.v_ref, -1)
-        self._t_pts = np.concatenate([[0.0], np.cumsum(2.0 * track.ds / (track.v_ref + v_next))])
+        self._t_pts = track.arrival_time  # for s(t)
         self._s_pts = np.concatenate([track.s, [track.length]])
         self._offsets = dt * np.arange(n_points)
         # The re-timed window never reaches further than the line's top speed over the window.

@@ -62,10 +62,16 @@ class Track:
         return float(self.ds.sum())
 
     @property
-    def lap_time(self) -> float:
-        """Lap time at the reference speed in s (trapezoidal in 1/v)."""
+    def arrival_time(self) -> np.ndarray:
+        """Time (s) to reach each point from point 0 at the reference speed, trapezoidal in 1/v; n + 1
+        values, the last one the lap time (back at point 0)."""
         v_next = np.roll(self.v_ref, -1)
-        return float(np.sum(2.0 * self.ds / (self.v_ref + v_next)))
+        return np.concatenate([[0.0], np.cumsum(2.0 * self.ds / (self.v_ref + v_next))])
+
+    @property
+    def lap_time(self) -> float:
+        """Lap time at the reference speed in s."""
+        return float(self.arrival_time[-1])
 
     @property
     def v_max(self) -> float:

@@ -7,8 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from asnmpc.experiments.jobs import parse_static
-from asnmpc.experiments.tables import paired_bootstrap
+from asnmpc.analysis.tables import paired_bootstrap
 
 # (claim, paper value in %), as stated in the paper's Section V.
 PAPER = {
@@ -55,8 +54,9 @@ def _fmt(x) -> str:
     return f"{v:.1f} %{ci}"
 
 
-def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame) -> Path:
-    """Markdown with the claims table, infeasibility in the feasibility study and the plots."""
+def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned: dict[str, tuple[float, int]] | None = None) -> Path:
+    """Markdown with the claims table, infeasibility in the feasibility study and the plots. ``tuned``:
+    controller name -> (kappa, n_u) of tuned static SNMPCs to compare the agent with."""
     rows = [
         ("aSNMPC vs sSNMPC, accurate, Monteblanco", PAPER["gain_accurate_monteblanco"], _gain(runs, "asnmpc", "accurate", "monteblanco")),
         ("aSNMPC degradation nominal -> accurate, Monteblanco", PAPER["degradation_nominal_to_accurate"], _change(runs, "asnmpc", "monteblanco", "nominal", "accurate")),
@@ -74,11 +74,10 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame) -> Pat
         rows.append((f"aSNMPC vs sSNMPC, {sc}, Monteblanco", None, _gain(runs, "asnmpc", sc, "monteblanco")))
         rows.append((f"aSNMPC decline accurate -> {sc}, Monteblanco", None, _change(runs, "asnmpc", "monteblanco", "accurate", sc)))
     # Beyond the paper: the agent against a tuned static SNMPC (``ablate --study static-grid``).
-    for tuned in sorted(c for c in set(runs.controller) if parse_static(c) is not None):
-        kappa, n_u = parse_static(tuned)
+    for name, (kappa, n_u) in sorted((tuned or {}).items()):
         for track in sorted(set(runs.track)):
             rows.append((f"aSNMPC vs tuned static SNMPC (kappa {kappa:g}, N_u {n_u}), accurate, {track}", None,
-                         _gain(runs, "asnmpc", "accurate", track, reference=tuned)))
+                         _gain(runs, "asnmpc", "accurate", track, reference=name)))
     lines = [
         "# Ablation report",
         "",

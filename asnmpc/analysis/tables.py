@@ -39,16 +39,21 @@ def mean_ci(x: np.ndarray) -> tuple[float, float]:
 
 def paired_bootstrap(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: int = 0) -> tuple[float, float, float]:
     """Improvement of ``other`` over ``base`` in % of the mean (positive = smaller), with a paired
-    bootstrap 95 % interval over seeds."""
+    bootstrap 95 % percentile interval over seeds (``scipy.stats.bootstrap``, seeds resampled jointly)."""
+    from scipy import stats
+
     base, other = np.asarray(base, float), np.asarray(other, float)
-    gain = 100.0 * (base.mean() - other.mean()) / base.mean()
+
+    def gain(b: np.ndarray, o: np.ndarray, axis: int = -1) -> np.ndarray:
+        mb = b.mean(axis=axis)
+        return 100.0 * (mb - o.mean(axis=axis)) / mb
+
+    value = float(gain(base, other))
     if len(base) < 2:
-        return float(gain), float("nan"), float("nan")
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, len(base), size=(n, len(base)))
-    b, o = base[idx].mean(axis=1), other[idx].mean(axis=1)
-    boot = 100.0 * (b - o) / b
-    return float(gain), float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
+        return value, float("nan"), float("nan")
+    res = stats.bootstrap((base, other), gain, paired=True, vectorized=True, n_resamples=n, confidence_level=0.95,
+                          method="percentile", random_state=np.random.default_rng(seed))
+    return value, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
 def summarize(runs: pd.DataFrame, reference: str = "ssnmpc") -> pd.DataFrame:

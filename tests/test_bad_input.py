@@ -1,0 +1,112 @@
+"""Bad input, one case per mistake a user can make: one ``error: ...`` line, exit code 2, no traceback,
+nothing written. The command line runs in-process (``asnmpc.cli.main``), as the entry point does."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from asnmpc import cli
+
+def _files(tmp_path):
+    """Malformed inputs on disk: track files, a policy folder without layout, an empty folder."""
+    (tmp_path / "bad.yaml").write_text("name: bad\nlayout: {segments: [{straight: 100}]}\n")
+    (tmp_path / "broken.yaml").write_text("name: [unclosed\n")
+    ring = [(50 * np.cos(a), 50 * np.sin(a)) for a in np.linspace(0, 2 * np.pi, 60, endpoint=False)]
+    (tmp_path / "neg.csv").write_text("# x_m,y_m,w_tr_right_m,w_tr_left_m\n" + "".join(f"{x},{y},-1,2\n" for x, y in ring))
+    (tmp_path / "keys.json").write_text(json.dumps({"X": [0, 1, 2]}))
+    (tmp_path / "nolayout").mkdir()
+    (tmp_path / "nolayout" / "policy.zip").write_bytes(b"zip")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "mismatch").mkdir()
+    (tmp_path / "mismatch" / "policy.zip").write_bytes(b"zip")
+    (tmp_path / "mismatch" / "layout.json").write_text(json.dumps({"action": {"mode": "kappa", "nvec": [21]}, "observation": [], "n_p": 38, "ref_stride": 2}))
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "plan.json").write_text(json.dumps({"command": "eval"}))
+
+
+CASES = [
+    # tracks
+    (["simulate", "--track", "nowhere"], "unknown track 'nowhere'"),
+    (["simulate", "--track", "{tmp}/bad.yaml"], "bad"),
+    (["simulate", "--track", "{tmp}/broken.yaml"], "broken.yaml"),
+    (["simulate", "--track", "{tmp}/neg.csv"], "negative width"),
+    (["tracks", "import", "{tmp}/keys.json", "--name", "k"], "keys.json"),
+    (["tracks", "import", "/nonexistent/track.json", "--name", "x"], "not found"),
+    # configs
+    (["simulate", "sim.nosuchkey=1"], "sim.nosuchkey"),
+    (["simulate", "sim.duration_s=abc"], "could not be converted"),
+    (["simulate", "sim.duration_s=-5"], "sim.duration_s"),
+    (["simulate", "sim.dt=0"], "sim.dt"),
+    (["simulate", "--disturbance", "storm"], "storm"),
+    (["simulate", "sim=fast"], "fast"),
+    (["simulate", "--scenario", "windy"], "windy"),
+    (["simulate", "sim.actuation=torque"], "sim.actuation"),
+    (["simulate", "sim.reference=spline"], "sim.reference"),
+    (["simulate", "sim.reference_from=gps"], "sim.reference_from"),
+    (["simulate", "sim.estimate_window.psi=0"], "sim.estimate_window.psi"),
+    (["simulate", "+sim.estimate_window.speed=2"], "unknown states"),
+    (["simulate", "+sim.plant.mass=3"], "sim.plant"),
+    (["simulate", "track.lateral_scale=1.5"], "track.lateral_scale"),
+    # sigmas
+    (["simulate", "--disturbance", "paper", "disturbance.sigma.v_lon=[-1,0.5]"], "below zero"),
+    (["simulate", "--disturbance", "paper", "disturbance.sigma.v_lon=[1.0,0.5]"], "reversed"),
+    (["simulate", "--disturbance", "paper", "disturbance.period_s=0"], "disturbance.period_s"),
+    (["simulate", "--disturbance", "paper", "+disturbance.sigma.wind=[0,1]"], "unknown sigma keys"),
+    (["simulate", "--controller", "snmpc", "controller.mpc.sigma_w=[0.1,-1,0]"], "sigma_w"),
+    # kappa and N_u
+    (["simulate", "--controller", "snmpc", "controller.mpc.kappa=-1"], "kappa"),
+    (["simulate", "--controller", "snmpc", "controller.mpc.n_u=40"], "n_u"),
+    (["simulate", "--controller", "snmpc", "controller.sigma_assumption=magic"], "sigma_assumption"),
+    (["simulate", "--controller", "snmpc", "controller.mpc.pce_points=sobol"], "pce_points"),
+    (["simulate", "--controller", "nmpc", "controller.mpc.kappa=0.3"], "cannot take effect"),
+    (["bench", "controller.mpc.n_u=10"], "cannot take effect"),
+    (["train", "adapt.mode=all"], "adapt.mode"),
+    # seeds
+    (["eval", "--seeds", "0"], "--seeds"),
+    (["simulate", "seed=abc"], "seed"),
+    (["ablate", "--study", "static-grid", "--grid-seeds", "0"], "--grid-seeds"),
+    # policy files
+    (["eval", "--controller", "asnmpc", "--policy", "/nonexistent/policy.zip"], "not found"),
+    (["eval", "--controller", "asnmpc", "--policy", "{tmp}/nolayout/policy.zip"], "layout.json"),
+    (["eval", "--controller", "asnmpc", "--policy", "{tmp}/mismatch/policy.zip"], "layout mismatch"),
+    # run folders for --resume
+    (["ablate", "--resume", "{tmp}/nowhere"], "does not exist"),
+    (["ablate", "--resume", "{tmp}/empty"], "plan.json"),
+    (["ablate", "--resume", "{tmp}/other"], "not of asnmpc ablate"),
+    (["eval", "--resume", "{tmp}/empty"], "plan.json"),
+    (["train", "--resume", "{tmp}/empty"], "not a training run folder"),
+    # CLI options
+    (["bench", "--calls", "0"], "--calls"),
+    (["train", "--n-envs", "0"], "--n-envs"),
+    (["train", "ppo.n_steps=0"], "ppo.n_steps"),
+    (["ablate", "--study", "everything"], "--study"),
+    (["eval", "--executor", "dask", "--track", "oval", "--controller", "nmpc", "--seeds", "1", "sim.duration_s=0.1"], "executor"),
+    (["eval", "--controller", "pid"], "unknown controller 'pid'"),
+    (["eval", "--scenario", "stormy"], "unknown scenario 'stormy'"),
+]
+
+
+@pytest.mark.parametrize("args, needle", CASES, ids=[" ".join(a) for a, _ in CASES])
+def test_bad_input_is_one_error_line(tmp_path, monkeypatch, capsys, args, needle):
+    _files(tmp_path)
+    runs = tmp_path / "runs"
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    if argv[0] != "tracks":
+        argv.append(f"paths.runs_dir={runs}")
+    monkeypatch.setattr(sys, "argv", ["asnmpc", *argv])
+    with pytest.raises(SystemExit) as exit_:
+        cli.main()
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert exit_.value.code == 2, err
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], err
+    assert "Traceback" not in err
+    assert not runs.exists() or not any(p for p in runs.rglob("*") if p.is_file()), sorted(runs.rglob("*"))
+
+
+def test_there_are_at_least_thirty_distinct_cases():
+    assert len({tuple(a) for a, _ in CASES}) >= 30

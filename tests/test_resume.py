@@ -1,0 +1,81 @@
+"""Interrupted work: a killed ablate resumes to the same tables as an uninterrupted run with the same
+seeds (which also shows that a seed fixes runs.csv bit for bit, timing aside), and a killed training
+resumes from its last checkpoint, optimizer state included."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+TIMING = ["solve_ms_mean", "solve_ms_p99"]
+ABLATE = ["ablate", "--quick", "--controller", "nmpc", "--controller", "ssnmpc", "--workers", "1", "sim.duration_s=2"]
+
+
+def _cli(*args, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "asnmpc.cli", *args], capture_output=True, text=True, timeout=900, cwd=cwd)
+
+
+def _start(*args) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "asnmpc.cli", *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def _kill_when(proc: subprocess.Popen, ready, timeout_s: float = 600.0) -> None:
+    """SIGKILL the process group of ``proc`` once ``ready()`` holds (it must not have finished by then)."""
+    t0 = time.monotonic()
+    while not ready():
+        assert proc.poll() is None, "the run finished before it could be interrupted"
+        assert time.monotonic() - t0 < timeout_s
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def test_a_killed_ablate_resumes_to_the_same_tables(tmp_path):
+    ref = _cli(*ABLATE, f"paths.runs_dir={tmp_path / 'a'}")
+    assert ref.returncode == 0, ref.stderr
+    (ref_folder,) = (tmp_path / "a" / "ablate").iterdir()
+
+    root = tmp_path / "b"
+    proc = _start(*ABLATE, f"paths.runs_dir={root}")
+    _kill_when(proc, lambda: len(list(root.glob("ablate/*/jobs/*/summary.json"))) >= 2)
+    (folder,) = (root / "ablate").iterdir()
+    assert not (folder / "runs.csv").exists()
+    done = len(list(folder.glob("jobs/*/summary.json")))
+    r = _cli(*ABLATE, "--resume", str(folder))
+    assert r.returncode == 0, r.stderr
+    assert len(list(folder.glob("jobs/*/summary.json"))) == len(list(ref_folder.glob("jobs/*/summary.json"))) > done
+    a, b = (pd.read_csv(f / "runs.csv").drop(columns=TIMING) for f in (ref_folder, folder))
+    pd.testing.assert_frame_equal(a, b)
+    # The same study with other options is refused rather than mixed into the folder.
+    other = _cli(*ABLATE[:-1], "sim.duration_s=3", "--resume", str(folder))
+    assert other.returncode == 2 and "another study" in other.stderr
+
+
+def test_a_killed_training_resumes_from_its_checkpoint(tmp_path):
+    from stable_baselines3 import PPO
+
+    tiny = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=0",
+            "rl.time_limit_s=12", "controller.mpc.N=12", "controller.mpc.n_u=8"]
+    proc = _start("train", "--n-envs", "1", "--steps", "40", *tiny, f"paths.runs_dir={tmp_path}")
+    state = lambda: next(iter(tmp_path.glob("train/*/checkpoints/state.json")), None)  # noqa: E731
+    _kill_when(proc, lambda: state() is not None and json.loads(state().read_text())["num_timesteps"] >= 16)
+    folder = state().parent.parent
+    assert not (folder / "policy.zip").exists()
+    at_kill = json.loads(state().read_text())["num_timesteps"]
+    checkpoint = PPO.load(str(folder / "checkpoints" / "last.zip"), device="cpu")
+    assert checkpoint.num_timesteps == at_kill and checkpoint.policy.optimizer.state_dict()["state"]  # Adam's moments are kept
+    r = _cli("train", "--resume", str(folder))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(state().read_text())["num_timesteps"] == 40
+    model = PPO.load(str(folder / "policy.zip"), device="cpu")
+    assert model.num_timesteps == 40
+    progress_before = pd.read_csv(folder / "logs" / f"progress.before-{at_kill}.csv")
+    assert progress_before["time/total_timesteps"].max() <= at_kill
+    assert pd.read_csv(folder / "logs" / "progress.csv")["time/total_timesteps"].min() > at_kill
