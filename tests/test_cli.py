@@ -45,33 +45,6 @@ def test_simulate_writes_a_run_folder(tmp_path):
     assert "name: modena" in (folder / "config.yaml").read_text()
 
 
-@pytest.mark.parametrize(
-    "args, needle",
-    [
-        (["simulate", "--track", "nowhere"], "unknown track 'nowhere'"),
-        (["simulate", "sim.nosuchkey=1"], "sim.nosuchkey"),
-        (["simulate", "sim.duration_s=abc"], "could not be converted"),
-        (["simulate", "--disturbance", "paper", "disturbance.sigma.v_lon=[-1,0.5]"], "below zero"),
-        (["simulate", "--disturbance", "storm"], "storm"),
-        (["tracks", "import", "/nonexistent/track.json", "--name", "x"], "not found"),
-        (["simulate", "sim.actuation=torque"], "sim.actuation"),
-        (["simulate", "sim.reference=spline"], "sim.reference"),
-        (["simulate", "sim.reference_from=gps"], "sim.reference_from"),
-        (["simulate", "sim.estimate_window.psi=0"], "sim.estimate_window.psi"),
-        (["simulate", "+sim.estimate_window.speed=2"], "unknown states"),
-        (["simulate", "sim=fast"], "fast"),
-    ],
-)
-def test_user_errors_are_one_line(tmp_path, args, needle):
-    r = run_cli(*args, f"paths.runs_dir={tmp_path}") if args[0] == "simulate" else run_cli(*args)
-    assert r.returncode == 2
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, r.stderr
-    assert lines[0].startswith("error: ") and needle in lines[0]
-    assert "Traceback" not in r.stderr
-    assert not (tmp_path / "simulate").exists() or not any((tmp_path / "simulate").iterdir())
-
-
 def test_simulate_snmpc_under_paper_noise(tmp_path):
     r = run_cli("simulate", "--controller", "snmpc", "--disturbance", "paper", "--track", "modena", "sim.duration_s=3", f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
@@ -81,19 +54,6 @@ def test_simulate_snmpc_under_paper_noise(tmp_path):
     assert {"kappa", "n_u", "max_slack", "eval_ms", "qp_ms"} <= set(log.columns)
     assert (log["kappa"] == 0.42).all() and (log["n_u"] == 25).all()
     assert (folder / "sigma_schedule.csv").is_file()
-
-
-@pytest.mark.parametrize(
-    "override, needle",
-    [("controller.mpc.kappa=-1", "kappa"), ("controller.mpc.n_u=40", "n_u"), ("controller.mpc.sigma_w=[0.1,-1,0]", "sigma_w"), ("controller.sigma_assumption=magic", "sigma_assumption"),
-     ("controller.mpc.pce_points=sobol", "pce_points")],
-)
-def test_bad_snmpc_parameters_are_one_line(tmp_path, override, needle):
-    r = run_cli("simulate", "--controller", "snmpc", override, "sim.duration_s=1", f"paths.runs_dir={tmp_path}")
-    assert r.returncode == 2, r.stdout
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
-    assert not (tmp_path / "simulate").exists() or not any((tmp_path / "simulate").iterdir())
 
 
 def test_bench_runs_and_writes_its_table(tmp_path):

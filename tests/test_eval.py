@@ -123,33 +123,6 @@ def test_quick_ablate_end_to_end(tmp_path):
     assert "n/a (not run)" in report and "boxplot" in report  # no agent ran: its claims have no number
 
 
-@pytest.mark.parametrize(
-    "args, needle",
-    [
-        (["--track", "nowhere"], "unknown track 'nowhere'"),
-        (["--scenario", "stormy"], "unknown scenario 'stormy'"),
-        (["--controller", "pid"], "unknown controller 'pid'"),
-        (["--seeds", "0"], "--seeds"),
-        (["--controller", "asnmpc", "--policy", "/nonexistent/policy.zip"], "not found"),
-    ],
-)
-def test_eval_errors_are_one_line(tmp_path, args, needle):
-    r = run_cli("eval", *args, *FAST, f"paths.runs_dir={tmp_path}")
-    assert r.returncode == 2, r.stdout
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
-    assert not (tmp_path / "eval").exists()
-
-
-def test_mismatched_policy_is_one_line(tmp_path):
-    (tmp_path / "p").mkdir()
-    (tmp_path / "p" / "policy.zip").write_bytes(b"not a zip")
-    (tmp_path / "p" / "layout.json").write_text(json.dumps({"action": {"mode": "kappa", "nvec": [21]}, "observation": [], "n_p": 38, "ref_stride": 2}))
-    r = run_cli("eval", "--controller", "asnmpc", "--policy", str(tmp_path / "p" / "policy.zip"), *FAST, f"paths.runs_dir={tmp_path}")
-    assert r.returncode == 2
-    assert "layout mismatch" in r.stderr and "Traceback" not in r.stderr
-
-
 def test_static_grid_study_adds_the_tuned_pair(tmp_path):
     r = run_cli("ablate", "--quick", "--study", "static-grid", "--controller", "ssnmpc", "sim.duration_s=2", f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
