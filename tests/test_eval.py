@@ -1,6 +1,5 @@
 """Evaluation and ablation: metrics, paired noise, resume, the quick ablate, plots and errors."""
 
-import json
 import subprocess
 import sys
 

@@ -9,7 +9,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import asnmpc.rl  # noqa: F401  (registers asnmpc/ASNMPC-v0)
 from asnmpc.errors import UserError
 from asnmpc.experiments.config import compose_config
 from asnmpc.experiments.env_factory import build_env, rl_overrides

@@ -15,7 +15,7 @@ from asnmpc.analysis import plots
 from asnmpc.experiments.build import build_track, runs_root
 from asnmpc.experiments.config import compose_config, override_keys, to_yaml
 from asnmpc.experiments.executor import check_executor, run_all
-from asnmpc.experiments.jobs import Job, run_job, validate
+from asnmpc.experiments.jobs import Job, run_job
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.analysis.tables import collect_runs, summarize
 from asnmpc.vehicle.ggv import Ggv
