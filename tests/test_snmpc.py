@@ -229,39 +229,3 @@ def test_rti_stays_close_to_the_converged_solution_in_closed_loop(vehicle, setti
     assert len(gaps) >= 10
     assert np.max(gaps[:, 0]) < 0.1  # jerk, m/s^3
     assert np.max(gaps[:, 1]) < 0.005  # steering rate, rad/s
-
-
-def test_the_persistent_qp_workspace_solves_as_a_fresh_solver_does(vehicle):
-    """Every QP of a closed-loop stretch under the paper noise, solved by the SNMPC's persistent DAQP
-    workspaces, against a fresh ``daqp.solve`` of the same problem (the soft QP with its slack rows, no
-    warm start)."""
-    import daqp
-
-    from asnmpc.experiments.build import build_controller, build_loop
-    from asnmpc.experiments.config import compose_config
-
-    cfg, _ = compose_config(["controller=snmpc", "disturbance=paper", "sim.duration_s=4", "seed=2"])
-    mpc = build_controller(cfg)
-    qp = mpc.rti.qp
-    seen = []
-    solve = qp.solve
-
-    def checked(H, f, lb, ub, G, b, C, cl, cu):
-        sol = solve(H, f, lb, ub, G, b, C, cl, cu)
-        nv, ns = qp.nv, qp.ns
-        Hs = np.block([[H, np.zeros((nv, ns))], [np.zeros((ns, nv)), qp.l2 * np.eye(ns)]])
-        fs = np.concatenate([f, np.full(ns, qp.l1)])
-        A = np.block([[G, -np.eye(ns)], [C, np.zeros((C.shape[0], ns))]])
-        bu = np.concatenate([ub, np.full(ns, 1e30), b, cu])
-        bl = np.concatenate([lb, np.zeros(ns), np.full(ns, -1e30), cl])
-        x, _, flag, _ = daqp.solve(Hs, fs, A, bu, bl)
-        assert flag >= 0 and sol.exitflag >= 0
-        seen.append(float(np.max(np.abs(np.asarray(x)[:nv] - sol.d))))
-        return sol
-
-    qp.solve = checked
-    build_loop(cfg, mpc).run()
-    # Equal to rounding, except where a warm-started active set stops within DAQP's tolerances of a
-    # degenerate vertex (about 1 call in 200 here, 1e-5 off in d with cond(H) 1e4).
-    seen = np.array(seen)
-    assert len(seen) >= 200 and np.mean(seen < 1e-10) >= 0.98 and seen.max() < 1e-4

@@ -6,8 +6,7 @@
 Exact penalty: if the QP with the soft rows made hard (G d <= b) is feasible and each of their
 multipliers is at most l1, its solution with s = 0 satisfies the soft QP's KKT conditions. That QP has
 no slack variables, so DAQP's dense setup is about 2.5 times cheaper; the slack QP is solved only when
-the check fails. Each variant keeps one DAQP workspace (``daqp.Model``) for the whole run: a call only
-updates its data, and the solver starts from the active set of that variant's previous solve.
+the check fails. Both warm-start their active sets from the previous call's multipliers.
 """
 
 from __future__ import annotations
@@ -54,25 +53,10 @@ class SoftQp:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the workspaces and their warm starts (a new run must not depend on the last one)."""
-        self._hard: daqp.Model | None = None
-        self._soft: daqp.Model | None = None
-
-    def _solve(self, which: str, H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray, dual_start: np.ndarray):
-        """Solve with the variant's workspace: set up on the first call of a run (from ``dual_start``), then
-        only updated. Returns (x, exitflag, info) as ``daqp`` does."""
-        model = getattr(self, which)
-        if model is None:
-            model = daqp.Model()
-            model.setup(H, f, A, bu, bl, dual_start=dual_start)
-            model.settings = self.opts
-            setattr(self, which, model)
-        else:
-            model.update(H=H, f=f, A=A, bupper=bu, blower=bl)
-        x, _, flag, info = model.solve()
-        if flag < 0 or not np.all(np.isfinite(info["lam"])):
-            setattr(self, which, None)  # a failed solve's working set is no warm start: set up afresh next time
-        return x, flag, info
+        """Forget the warm start (a new run must not depend on the last one)."""
+        self.lam_hard = np.zeros(self.nv + self.ns + self.nh)
+        self.lam_soft = np.zeros(self.nv + 2 * self.ns + self.nh)
+        self.lam_soft[self.nv : self.nv + self.ns] = -1.0  # s >= 0 active at the lower bound
 
     def solve(self, H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, b: np.ndarray,
               C: np.ndarray, cl: np.ndarray, cu: np.ndarray) -> QpSolution:
@@ -82,11 +66,12 @@ class SoftQp:
         bu[:nv], bl[:nv] = ub, lb
         bu[nv : nv + ns], bl[nv : nv + ns] = b, -INF
         bu[nv + ns :], bl[nv + ns :] = cu, cl
-        x, flag, info = self._solve("_hard", H, f, A, bu, bl, np.zeros(nv + ns + self.nh))
+        x, _, flag, info = daqp.solve(H, f, A, bu, bl, dual_start=self.lam_hard, **self.opts)
         iters = int(info["iterations"])
         if flag >= 0 and np.all(np.isfinite(x)):
             lam = np.asarray(info["lam"])
             if np.all(lam[nv : nv + ns] <= self.l1):
+                self.lam_hard = lam
                 return QpSolution(np.asarray(x), np.zeros(ns), int(flag), iters, False)
         # The soft rows need slack.
         Hs, fs, As, bus, bls = self.H_soft, self.f_soft, self.A_soft, self.bu_soft, self.bl_soft
@@ -97,9 +82,9 @@ class SoftQp:
         o = nv + ns
         bus[o : o + ns], bls[o : o + ns] = b, -INF
         bus[o + ns :], bls[o + ns :] = cu, cl
-        lam0 = np.zeros(nv + 2 * ns + self.nh)
-        lam0[nv : nv + ns] = -1.0  # s >= 0 active at the lower bound
-        x, flag, info = self._solve("_soft", Hs, fs, As, bus, bls, lam0)
+        x, _, flag, info = daqp.solve(Hs, fs, As, bus, bls, dual_start=self.lam_soft, **self.opts)
         iters += int(info["iterations"])
         x = np.asarray(x)
+        if flag >= 0 and np.all(np.isfinite(info["lam"])):
+            self.lam_soft = np.asarray(info["lam"])
         return QpSolution(x[:nv], x[nv:], int(flag), iters, True)
