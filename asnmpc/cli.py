@@ -172,7 +172,7 @@ def ablate(
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address."),
     resume: Optional[Path] = typer.Option(None, help="Finish an interrupted ablate folder (skips finished jobs, grid included); the same options."),
-    study: str = typer.Option("paper", help="paper, or static-grid: first find the best static (kappa, N_u) on monteblanco."),
+    study: str = typer.Option("paper", help="paper, or static-grid: first find the best static (kappa, n_u) on monteblanco."),
     grid_seeds: Optional[int] = typer.Option(None, help="Seeds per pair of the static grid (default: --seeds)."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
@@ -227,7 +227,7 @@ def bench(
     line_dir: Path = typer.Option(Path("../shared/tracks/tum-control"), help="Folder with the TUM-CONTROL files for --quality."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
-    """Time the NMPC and the SNMPC (N_u = 5, 25, 38) in closed loop on monteblanco under the paper noise,
+    """Time the NMPC and the SNMPC (n_u = 5, 25, 38 nodes) in closed loop on monteblanco under the paper noise,
     with --rl the RL environment's throughput, or with --quality the closed-loop quality on a real line."""
     import sys as _sys
 
@@ -246,7 +246,7 @@ def bench(
         return
     fixed = override_keys(list(overrides or [])) & {"controller.mpc.kappa", "controller.mpc.n_u", "controller.name"}
     if fixed and not rl:
-        raise UserError(f"{sorted(fixed)[0]}: cannot take effect on bench: its rows fix the controller, N_u and kappa")
+        raise UserError(f"{sorted(fixed)[0]}: cannot take effect on bench: its rows fix the controller, n_u and kappa")
     cfg, node, ov = _compose({}, ["track=monteblanco", "disturbance=paper", "controller=snmpc", *(overrides or [])])
     with run_folder(runs_root(cfg), "bench", cfg.track.name, cfg.tag) as rf:
         write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": cfg.seed}, _sys.argv))
@@ -309,7 +309,7 @@ def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) ->
         write_text_atomic(rf.path / "robustification.json", json.dumps(verdict, indent=2))
         if out is not None:
             write_atomic(out, lambda p: table.to_csv(p, index=False))
-    console.print(_table("closed-loop quality on the real Monteblanco line (SNMPC, kappa 0.42, N_u 25)", table.to_dict("records")))
+    console.print(_table("closed-loop quality on the real Monteblanco line (SNMPC, kappa 0.42, n_u 25)", table.to_dict("records")))
     console.print(_table("robustification under the quality noise (same noise at both kappa)", rob.to_dict("records")))
     console.print(_table(f"kappa {verdict['kappa_high']} against {verdict['kappa_low']}: max |e_lat| ratio <= {ROBUST_MAX_RATIO} and fewer steps with h > 1",
                          [verdict]))

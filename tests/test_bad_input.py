@@ -57,7 +57,7 @@ CASES = [
     (["simulate", "--disturbance", "paper", "disturbance.period_s=0"], "disturbance.period_s"),
     (["simulate", "--disturbance", "paper", "+disturbance.sigma.wind=[0,1]"], "unknown sigma keys"),
     (["simulate", "--controller", "snmpc", "controller.mpc.sigma_w=[0.1,-1,0]"], "sigma_w"),
-    # kappa and N_u
+    # kappa and n_u
     (["simulate", "--controller", "snmpc", "controller.mpc.kappa=-1"], "kappa"),
     (["simulate", "--controller", "snmpc", "controller.mpc.n_u=40"], "n_u"),
     (["simulate", "--controller", "snmpc", "controller.sigma_assumption=magic"], "sigma_assumption"),

@@ -135,7 +135,7 @@ def test_static_grid_study_adds_the_tuned_pair(tmp_path):
     tuned = sorted(set(runs.controller) - {"ssnmpc"})
     assert len(tuned) == 1 and tuned[0] in set(grid_runs.controller)
     assert "best static pair" in r.stdout
-    assert f"tuned static SNMPC (kappa {tuned[0].split('-')[1][1:]}, N_u {tuned[0].split('-')[2][1:]})" in (folder / "report.md").read_text()
+    assert f"tuned static SNMPC (kappa {tuned[0].split('-')[1][1:]}, n_u {tuned[0].split('-')[2][1:]})" in (folder / "report.md").read_text()
     table = pd.read_csv(grid / "grid.csv")
     assert sorted(zip(table.kappa, table.n_u)) == [(0.0, 5), (0.0, 25), (1.0, 5), (1.0, 25)]
     mean_e = grid_runs.groupby("controller").max_abs_e_lat_m.mean()

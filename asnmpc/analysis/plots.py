@@ -115,7 +115,7 @@ def boxplots(logs_by_group: dict[str, dict[str, pd.DataFrame]], path: Path) -> P
 
 
 def static_grid(table: pd.DataFrame, path: Path) -> Path:
-    """Mean max |e_lat| over the (kappa, N_u) grid, each cell annotated with its infeasible calls per run;
+    """Mean max |e_lat| over the (kappa, n_u) grid, each cell annotated with its infeasible calls per run;
     cells with early stops are hatched."""
     e = table.pivot(index="kappa", columns="n_u", values="max_abs_e_lat_m")
     inf = table.pivot(index="kappa", columns="n_u", values="infeasible_calls")
@@ -128,7 +128,7 @@ def static_grid(table: pd.DataFrame, path: Path) -> Path:
             ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="//", edgecolor="r", lw=0))
     ax.set_xticks(range(e.shape[1]), [str(c) for c in e.columns])
     ax.set_yticks(range(e.shape[0]), [f"{k:g}" for k in e.index])
-    ax.set_xlabel("N_u [nodes]")
+    ax.set_xlabel("n_u [nodes]")
     ax.set_ylabel("kappa")
     ax.set_title("mean max |e_lat| (colour), infeasible calls per run (text), early stops (hatched)")
     fig.colorbar(im, ax=ax, label="max |e_lat| [m]")

@@ -76,7 +76,7 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned:
     # Beyond the paper: the agent against a tuned static SNMPC (``ablate --study static-grid``).
     for name, (kappa, n_u) in sorted((tuned or {}).items()):
         for track in sorted(set(runs.track)):
-            rows.append((f"aSNMPC vs tuned static SNMPC (kappa {kappa:g}, N_u {n_u}), accurate, {track}", None,
+            rows.append((f"aSNMPC vs tuned static SNMPC (kappa {kappa:g}, n_u {n_u}), accurate, {track}", None,
                          _gain(runs, "asnmpc", "accurate", track, reference=name)))
     lines = [
         "# Ablation report",

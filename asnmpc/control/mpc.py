@@ -1,4 +1,4 @@
-"""NMPC and SNMPC controllers: warm-started real-time iterations with run-time kappa, N_u and sigma."""
+"""NMPC and SNMPC controllers: warm-started real-time iterations with run-time kappa, n_u (the UPH in nodes) and sigma_w."""
 
 from __future__ import annotations
 

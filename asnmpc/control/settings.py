@@ -33,7 +33,7 @@ class MpcSettings:
     n_u: int = 25  # run-time default: T_u = 2 s
     sigma_w: list[float] = field(default_factory=lambda: [0.8, 0.35, 0.035])  # assumed std of v_lon, v_lat, psi_dot (the authors' default)
     # Slack on the robustified constraint (nodes >= infeasible_from_node) that counts as infeasible. Measured
-    # under the ``paper`` noise on monteblanco (kappa 0.42, N_u 25, 5500 calls): p99 0.11, p99.9 0.19, max 0.43.
+    # under the ``paper`` noise on monteblanco (kappa 0.42, n_u 25, 5500 calls): p99 0.11, p99.9 0.19, max 0.43.
     infeasible_slack_tol: float = 0.5
     infeasible_from_node: int = 3
     sideslip_max_rad: float = 0.6  # a sample beyond this sideslip inside the UPH has diverged

@@ -17,7 +17,7 @@ LAP_S = 110.0
 
 
 def default_rows(kappa: float = 0.42) -> list[tuple[str, int, float]]:
-    """The NMPC, and the SNMPC with N_u = 5, 25 and 38 at kappa = 0.42."""
+    """The NMPC, and the SNMPC with n_u = 5, 25 and 38 at kappa = 0.42."""
     return [("nmpc", 0, 0.0), ("snmpc", 5, kappa), ("snmpc", 25, kappa), ("snmpc", 38, kappa)]
 
 
@@ -103,7 +103,7 @@ def run_rl_bench(cfg: AppConfig, steps: int, on_row=None) -> pd.DataFrame:
 
 
 # Closed-loop quality on a real race line (issue: SNMPC, "Closed-loop quality"; issue: the authors' closed
-# loop): the SNMPC at kappa 0.42 and N_u 25 assuming sigma_w = [0.8, 0.35, 0.035], without noise and under
+# loop): the SNMPC at kappa 0.42 and n_u 25 assuming sigma_w = [0.8, 0.35, 0.035], without noise and under
 # the fixed ``quality`` noise.
 QUALITY_OVERRIDES = ["controller=snmpc", "controller.sigma_assumption=fixed", "controller.mpc.sigma_w=[0.8,0.35,0.035]",
                      "controller.mpc.kappa=0.42", "controller.mpc.n_u=25"]

@@ -63,12 +63,12 @@ def scenario_overrides(name: str) -> list[str]:
 
 
 def static_name(kappa: float, n_u: int) -> str:
-    """A static SNMPC with its own kappa and N_u, e.g. ``ssnmpc-k0.2-n10``."""
+    """A static SNMPC with its own kappa and n_u, e.g. ``ssnmpc-k0.2-n10``."""
     return f"ssnmpc-k{kappa:g}-n{n_u}"
 
 
 def parse_static(name: str) -> tuple[float, int] | None:
-    """(kappa, N_u) of a parametric ``ssnmpc-k<kappa>-n<n_u>`` name, else None."""
+    """(kappa, n_u) of a parametric ``ssnmpc-k<kappa>-n<n_u>`` name, else None."""
     parts = name.split("-")
     if len(parts) == 3 and parts[0] == "ssnmpc" and parts[1][:1] == "k" and parts[2][:1] == "n":
         try:

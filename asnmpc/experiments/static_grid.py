@@ -1,4 +1,4 @@
-"""The static grid study: the best fixed (kappa, N_u) on the training track, to compare the agent with
+"""The static grid study: the best fixed (kappa, n_u) on the training track, to compare the agent with
 a tuned static SNMPC, not only the default one."""
 
 from __future__ import annotations
