@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from asnmpc.errors import UserError
 from asnmpc.experiments.config import compose_config
@@ -195,3 +196,20 @@ def test_training_rounds_its_target_up_to_whole_rollouts_and_says_so(tmp_path):
     assert "training 16 steps: 12 rounded up to whole rollouts of 8 steps x 1 worker(s)" in r.stdout
     (folder,) = (tmp_path / "train").iterdir()
     assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 16
+
+
+@pytest.mark.parametrize("mode, kappa, n_u", [("both", 0.42, 8), ("kappa", 0.42, 8), ("uph", 0.3, 5)])
+def test_the_untrained_policy_starts_at_the_fixed_values(mode, kappa, n_u):
+    """With ``ppo.init_logit`` the untrained policy's most likely action is kappa and n_u of controller.mpc
+    (kappa on the 0.1 grid), whatever the observation; without it, it is not."""
+    from stable_baselines3 import PPO
+
+    env = _env(f"adapt={mode}", f"controller.mpc.kappa={kappa}", f"controller.mpc.n_u={n_u}")
+    model = PPO("MlpPolicy", env, seed=0, device="cpu")
+    obs = [env.reset(seed=s)[0] for s in range(4)]
+    plain = {env.codec.decode(model.predict(o, deterministic=True)[0]) for o in obs}
+    with torch.no_grad():
+        model.policy.action_net.bias += torch.as_tensor(env.codec.logit_offsets(3.0), dtype=torch.float32)
+    picked = {env.codec.decode(model.predict(o, deterministic=True)[0]) for o in obs}
+    assert picked == {(round(kappa, 1) if mode != "uph" else kappa, n_u)}
+    assert plain != picked

@@ -103,6 +103,7 @@ class PpoConfig:
     checkpoint_every: int = 1_000
     eval_every: int = 2_000
     eval_episodes: int = 1  # deterministic episodes per evaluation, from the same seed each time
+    init_logit: float = 0.0  # raise the fixed values' actions (controller.mpc kappa, n_u) in the untrained policy by this logit
 
 
 @dataclass

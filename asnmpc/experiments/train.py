@@ -73,9 +73,11 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
     make_env = functools.partial(build_env, cfg)
     eval_cfg = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, random_start=False))
+    init = probe.codec.logit_offsets(p.init_logit) if resume is None and p.init_logit != 0.0 else None
     try:
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
-              functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show)
+              functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show,
+              init_logits=init)
     finally:
         learning_curve(folder, folder / "learning_curve.png")
     return folder

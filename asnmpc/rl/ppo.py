@@ -15,6 +15,8 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.logger import configure
@@ -91,9 +93,10 @@ class SeededEval(EvalCallback):
 
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
           checkpoint_every: int, eval_every: int, make_eval_env: EnvFactory | None = None, eval_episodes: int = 1,
-          eval_seed: int = 12345, resume: bool = False, show: bool = True) -> PPO:
+          eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``policy.zip`` at the end.
 
+    ``init_logits`` is added to the bias of a new policy's action head (see ``ActionCodec.logit_offsets``).
     ``checkpoint_every`` and ``eval_every`` count environment steps over all ``n_envs`` workers; an
     evaluation runs ``eval_episodes`` deterministic episodes of ``make_eval_env`` from ``eval_seed``.
     """
@@ -124,6 +127,9 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         model = PPO.load(str(last), env=vec, device="cpu")
     else:
         model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
+        if init_logits is not None:
+            with torch.no_grad():
+                model.policy.action_net.bias += torch.as_tensor(init_logits, dtype=model.policy.action_net.bias.dtype)
     model.set_logger(configure(str(folder / "logs"), ["csv", "tensorboard"]))
     checkpoint = AtomicCheckpoint(folder, max(checkpoint_every // n_envs, 1))
     callbacks = [checkpoint]

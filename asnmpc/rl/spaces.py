@@ -43,6 +43,20 @@ class ActionCodec:
             return gym.spaces.Discrete(self.n_p)
         return gym.spaces.Discrete(1)
 
+    def logit_offsets(self, size: float) -> np.ndarray:
+        """Offsets for the policy's action logits (one block of logits per discrete dimension, concatenated,
+        as SB3's categorical heads lay them out) that raise the fixed values' actions by ``size``: an
+        untrained agent then picks kappa and n_u near ``kappa`` and ``n_u`` most often (kappa on the 0.1 grid)."""
+        i_kappa = min(max(int(round(self.kappa / 0.1)), 0), KAPPA_STEPS - 1)
+        i_n_u = min(max(self.n_u - 1, 0), self.n_p - 1)
+        blocks = {"both": [(KAPPA_STEPS, i_kappa), (self.n_p, i_n_u)], "kappa": [(KAPPA_STEPS, i_kappa)], "uph": [(self.n_p, i_n_u)], "none": [(1, 0)]}
+        out = []
+        for n, i in blocks[self.mode]:
+            b = np.zeros(n)
+            b[i] = size
+            out.append(b)
+        return np.concatenate(out)
+
     def decode(self, action) -> tuple[float, int]:
         a = np.asarray(action).ravel()
         if self.mode == "both":
