@@ -132,7 +132,8 @@ def _train(tmp_path, *args):
     return subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=tmp_path)
 
 
-TINY = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=16", *SHORT]
+TINY = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=16", "ppo.eval_episodes=2",
+        "sim.duration_s=5", *SHORT]
 
 
 def test_short_training_writes_a_loadable_policy_and_resume_continues(tmp_path):
@@ -213,3 +214,28 @@ def test_the_untrained_policy_starts_at_the_fixed_values(mode, kappa, n_u):
     picked = {env.codec.decode(model.predict(o, deterministic=True)[0]) for o in obs}
     assert picked == {(round(kappa, 1) if mode != "uph" else kappa, n_u)}
     assert plain != picked
+
+
+def test_evaluation_scores_the_same_seeds_every_time(tmp_path):
+    """Two evaluations of an unchanged policy give the same score; the score is the mean max |e_lat| plus
+    the early-stop penalty, and the best is saved."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from asnmpc.experiments.env_factory import evaluation_config
+    from asnmpc.rl.ppo import SeededEval
+
+    cfg, _ = compose_config(rl_overrides([*SHORT, "sim.duration_s=4"]))
+    from stable_baselines3.common.logger import configure
+
+    model = PPO("MlpPolicy", build_env(cfg), seed=0, device="cpu", n_steps=8, batch_size=8)
+    model.set_logger(configure(str(tmp_path / "logs"), ["csv"]))
+    cb = SeededEval(DummyVecEnv([lambda: build_env(evaluation_config(cfg))]), tmp_path, 1, 2, 5, 10.0)
+    cb.init_callback(model)
+    cb.on_step()
+    cb.on_step()
+    rows = pd.read_csv(tmp_path / "eval.csv")
+    assert len(rows) == 2 and rows.iloc[0].equals(rows.iloc[1])
+    r = rows.iloc[0]
+    assert r.score == pytest.approx(r.mean_max_abs_e_lat_m + 10.0 * r.early_stops / 2) and r.mean_max_abs_e_lat_m > 0
+    assert (tmp_path / "best.zip").is_file() and json.loads((tmp_path / "eval.json").read_text())["best_score"] == pytest.approx(r.score)

@@ -148,8 +148,13 @@ def learning_curve(folder: Path, path: Path) -> Path:
     ev = folder / "eval.csv"
     if ev.is_file():
         e = pd.read_csv(ev)
-        ax.plot(e["num_timesteps"], e["eval_return"], "o-", color="tab:red", label="fixed-seed evaluation")
+        ax.plot(e["num_timesteps"], e["eval_return"], "o-", color="tab:red", label="evaluation return (fixed seeds)")
+        if "mean_max_abs_e_lat_m" in e:
+            ax2 = ax.twinx()
+            ax2.plot(e["num_timesteps"], e["mean_max_abs_e_lat_m"], "s--", color="tab:green", label="evaluation mean max |e_lat|")
+            ax2.set_ylabel("mean max |e_lat| [m]")
+            ax2.legend(loc="lower right")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("return")
-    ax.legend()
+    ax.legend(loc="upper left")
     return _save(fig, path)

@@ -102,7 +102,8 @@ class PpoConfig:
     total_steps: int = 20_000  # rounded up to whole rollouts of n_steps x workers
     checkpoint_every: int = 1_000
     eval_every: int = 2_000
-    eval_episodes: int = 1  # deterministic episodes per evaluation, from the same seed each time
+    eval_episodes: int = 3  # deterministic full-length episodes per evaluation, in parallel, on the same seeds each time
+    eval_early_stop_penalty_m: float = 10.0  # added to an early-stopped episode's max |e_lat| in the selection score
     init_logit: float = 0.0  # raise the fixed values' actions (controller.mpc kappa, n_u) in the untrained policy by this logit
 
 

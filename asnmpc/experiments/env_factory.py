@@ -33,6 +33,12 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
     return AsnmpcEnv(build_loop(cfg, mpc), cfg.rl, codec)
 
 
+def evaluation_config(cfg: AppConfig) -> AppConfig:
+    """An evaluation runs ``sim.duration_s`` from the configured start, never truncated early."""
+    rl = dataclasses.replace(cfg.rl, time_limit_s=cfg.sim.duration_s, truncate_on_infeasible=False, random_start=False, stop_at_lap=False)
+    return dataclasses.replace(cfg, rl=rl)
+
+
 def rl_overrides(overrides: list[str] | None = None) -> list[str]:
     """The defaults of training: the SNMPC under the paper noise on monteblanco, then ``overrides``."""
     return ["controller=snmpc", "disturbance=paper", *(overrides or [])]

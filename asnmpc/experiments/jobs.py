@@ -18,7 +18,7 @@ from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.build import build_controller, build_loop, build_track
 from asnmpc.experiments.config import check_effective, compose_config, to_yaml
-from asnmpc.experiments.env_factory import build_env
+from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
 
@@ -125,13 +125,7 @@ def validate(jobs: list[Job], base: list[str]) -> None:
         (cfg, _), policy = job_config(job, base)
         build_track(cfg)
         if policy is not None:
-            load_policy(policy, build_env(_eval_cfg(cfg)).layout())
-
-
-def _eval_cfg(cfg):
-    """Evaluation runs a fixed duration from the configured start, never truncated early."""
-    rl = dataclasses.replace(cfg.rl, time_limit_s=cfg.sim.duration_s, truncate_on_infeasible=False, random_start=False, stop_at_lap=False)
-    return dataclasses.replace(cfg, rl=rl)
+            load_policy(policy, build_env(evaluation_config(cfg)).layout())
 
 
 def run_job(job: Job, base: list[str], folder: Path) -> dict:
@@ -142,7 +136,7 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
         loop = build_loop(cfg, controller)
         result = loop.run()
     else:
-        cfg = _eval_cfg(cfg)
+        cfg = evaluation_config(cfg)
         env = build_env(cfg)
         model = load_policy(policy, env.layout()) if policy is not None else None
         obs, _ = env.reset(seed=cfg.seed, options={"noise_seed": cfg.seed, "start_s": cfg.sim.start_s})

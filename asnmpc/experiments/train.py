@@ -13,7 +13,7 @@ from asnmpc.errors import UserError
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.analysis.plots import learning_curve
-from asnmpc.experiments.env_factory import build_env
+from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import write_layout
 from asnmpc.rl.ppo import train
@@ -72,12 +72,12 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume
         write_layout(folder, probe.layout())
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
     make_env = functools.partial(build_env, cfg)
-    eval_cfg = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, random_start=False))
+    eval_cfg = evaluation_config(cfg)
     init = probe.codec.logit_offsets(p.init_logit) if resume is None and p.init_logit != 0.0 else None
     try:
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show,
-              init_logits=init)
+              init_logits=init, early_stop_penalty_m=p.eval_early_stop_penalty_m)
     finally:
         learning_curve(folder, folder / "learning_curve.png")
     return folder

@@ -58,47 +58,65 @@ class AtomicCheckpoint(CheckpointCallback):
 
 
 class SeededEval(EvalCallback):
-    """SB3's evaluation callback, on the same seeds at every evaluation so that the returns compare.
+    """SB3's evaluation callback, run on the same seeds at every evaluation so that the results compare.
 
-    Each evaluation appends a row to ``eval.csv``; a new best mean return is saved atomically as
-    ``best.zip`` and kept in ``eval.json``, so the best survives a resume.
+    Each evaluation plays ``n_episodes`` deterministic episodes (in parallel when ``eval_env`` has several
+    workers) and scores the policy by the mean over episodes of the max |e_lat| (m), plus
+    ``early_stop_penalty_m`` for an episode that ended before its time (off the track, a NaN). A row goes
+    to ``eval.csv``; a new lowest score is saved atomically as ``best.zip`` and kept in ``eval.json``, so
+    the best survives a resume. One episode's return picked worse policies: max |e_lat| varies a lot by seed.
     """
 
-    def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int) -> None:
+    def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, early_stop_penalty_m: float) -> None:
         super().__init__(eval_env, n_eval_episodes=n_episodes, eval_freq=eval_freq, deterministic=True, warn=False, verbose=0)
-        self.folder, self.seed = folder, seed
+        self.folder, self.seed, self.penalty = folder, seed, early_stop_penalty_m
         state = folder / "eval.json"
-        if state.is_file():
-            self.best_mean_reward = float(json.loads(state.read_text())["best_return"])
+        self.best_score = float(json.loads(state.read_text())["best_score"]) if state.is_file() else float("inf")
+        self._running: dict[int, float] = {}
+        self._episodes: list[tuple[float, bool]] = []
+
+    def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
+        """Called by ``evaluate_policy`` after every step of every evaluation worker ``i``."""
+        super()._log_success_callback(locals_, globals_)
+        i, info = locals_["i"], locals_["info"]
+        self._running[i] = max(self._running.get(i, 0.0), float(info.get("max_abs_e_lat_m", 0.0)))
+        if locals_["done"]:
+            self._episodes.append((self._running.pop(i), info.get("stop_reason") not in (None, "duration", "lap")))
 
     def _on_step(self) -> bool:
         due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
         if due:
             self.eval_env.seed(self.seed)
-        best_before = self.best_mean_reward
+            self._running, self._episodes = {}, []
         keep_going = super()._on_step()
         if due:
             n = int(self.num_timesteps)
+            e_lat = np.array([e for e, _ in self._episodes])
+            early = int(sum(s for _, s in self._episodes))
+            score = float(np.mean(e_lat) + self.penalty * early / max(len(e_lat), 1))
             new = not (self.folder / "eval.csv").is_file()
             with open(self.folder / "eval.csv", "a", newline="") as f:
                 w = csv.writer(f)
                 if new:
-                    w.writerow(["num_timesteps", "eval_return"])
-                w.writerow([n, float(self.last_mean_reward)])
-            if self.best_mean_reward > best_before:
+                    w.writerow(["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops", "score"])
+                w.writerow([n, float(self.last_mean_reward), float(np.mean(e_lat)), early, score])
+            if score < self.best_score:
+                self.best_score = score
                 save_model_atomic(self.model, self.folder / "best.zip")
-                write_text_atomic(self.folder / "eval.json", json.dumps({"best_return": float(self.best_mean_reward), "num_timesteps": n}))
+                write_text_atomic(self.folder / "eval.json", json.dumps({"best_score": score, "num_timesteps": n}))
         return keep_going
 
 
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
           checkpoint_every: int, eval_every: int, make_eval_env: EnvFactory | None = None, eval_episodes: int = 1,
-          eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None) -> PPO:
+          eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None,
+          early_stop_penalty_m: float = 10.0) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``policy.zip`` at the end.
 
     ``init_logits`` is added to the bias of a new policy's action head (see ``ActionCodec.logit_offsets``).
     ``checkpoint_every`` and ``eval_every`` count environment steps over all ``n_envs`` workers; an
-    evaluation runs ``eval_episodes`` deterministic episodes of ``make_eval_env`` from ``eval_seed``.
+    evaluation runs ``eval_episodes`` deterministic episodes of ``make_eval_env``, one worker each, from
+    ``eval_seed`` (see ``SeededEval``).
     """
     folder = Path(folder)
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -133,8 +151,11 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     model.set_logger(configure(str(folder / "logs"), ["csv", "tensorboard"]))
     checkpoint = AtomicCheckpoint(folder, max(checkpoint_every // n_envs, 1))
     callbacks = [checkpoint]
+    eval_vec = None
     if eval_every > 0 and make_eval_env is not None:
-        callbacks.append(SeededEval(make_eval_env(), folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed))
+        eval_factories = [worker(make_eval_env) for _ in range(eval_episodes)]
+        eval_vec = SubprocVecEnv(eval_factories, start_method="fork") if eval_episodes > 1 else DummyVecEnv(eval_factories)
+        callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, early_stop_penalty_m))
     remaining = total_steps - model.num_timesteps
     try:
         if remaining > 0:
@@ -143,6 +164,8 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         save_model_atomic(model, folder / "policy.zip")
     finally:
         vec.close()
+        if eval_vec is not None:
+            eval_vec.close()
     return model
 
 
