@@ -7,7 +7,6 @@ the same environment as training; the NMPC runs the plain closed loop.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
