@@ -140,7 +140,10 @@ def test_static_grid_study_adds_the_tuned_pair(tmp_path):
     assert sorted(zip(table.kappa, table.n_u)) == [(0.0, 5), (0.0, 25), (1.0, 5), (1.0, 25)]
     mean_e = grid_runs.groupby("controller").max_abs_e_lat_m.mean()
     assert np.allclose(table.sort_values(["kappa", "n_u"]).max_abs_e_lat_m, [mean_e[f"ssnmpc-k{k:g}-n{n}"] for k, n in [(0, 5), (0, 25), (1, 5), (1, 25)]])
-    assert (grid / "plots" / "grid_map.png").stat().st_size > 5000
+    assert (grid / "plots" / "grid_map.png").stat().st_size > 5000 and (folder / "plots" / "pareto.png").stat().st_size > 5000
+    pareto = pd.read_csv(folder / "pareto.csv")
+    assert set(pareto[pareto.kind == "static grid"].controller) == set(grid_runs.controller) and "ssnmpc" in set(pareto.controller)
+    assert "against the static front" in (folder / "report.md").read_text()
     assert tuned[0] == ranked.iloc[0].controller
 
 

@@ -1,5 +1,6 @@
 """The paper's figures from job logs: deviations, gg-diagram, e_lat heat map, kappa/T_u along the
-track, solver status, and box plots of |e_lat|. Each is one PNG, written atomically."""
+track, solver status, and box plots of |e_lat|; beyond them the static grid's map, the Pareto plot of
+tracking against violations, and the learning curve. Each is one PNG, written atomically."""
 
 from __future__ import annotations
 
@@ -132,6 +133,27 @@ def static_grid(table: pd.DataFrame, path: Path) -> Path:
     ax.set_ylabel("kappa")
     ax.set_title("mean max |e_lat| (colour), infeasible calls per run (text), early stops (hatched)")
     fig.colorbar(im, ax=ax, label="max |e_lat| [m]")
+    return _save(fig, path)
+
+
+def pareto(table: pd.DataFrame, path: Path) -> Path:
+    """Mean max |e_lat| against true-h violations per run (95 % intervals): the static grid in grey with
+    its front, the compared controllers labelled (``analysis.pareto.pareto_table``)."""
+    from asnmpc.analysis.pareto import X, Y, front
+
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    grid = table[table.kind == "static grid"]
+    other = table[table.kind != "static grid"]
+    ax.errorbar(grid[X], grid[Y], xerr=grid[f"{X}_ci95"].fillna(0), yerr=grid[f"{Y}_ci95"].fillna(0), fmt="o", color="0.6", ms=4,
+                elinewidth=0.6, label="static grid (kappa, n_u)")
+    f = front(grid)
+    ax.step(f[X], f[Y], where="post", color="0.3", lw=1.2, label="static front")
+    for _, r in other.iterrows():
+        ax.errorbar([r[X]], [r[Y]], xerr=[0 if np.isnan(r[f"{X}_ci95"]) else r[f"{X}_ci95"]],
+                    yerr=[0 if np.isnan(r[f"{Y}_ci95"]) else r[f"{Y}_ci95"]], fmt="s", ms=6, capsize=3, label=f"{r.controller} ({r.position})")
+    ax.set_xlabel("true-h violations per run [steps]")
+    ax.set_ylabel("mean max |e_lat| [m]")
+    ax.legend(fontsize=8)
     return _save(fig, path)
 
 

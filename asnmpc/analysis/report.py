@@ -54,9 +54,11 @@ def _fmt(x) -> str:
     return f"{v:.1f} %{ci}"
 
 
-def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned: dict[str, tuple[float, int]] | None = None) -> Path:
+def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned: dict[str, tuple[float, int]] | None = None,
+                 pareto: pd.DataFrame | None = None) -> Path:
     """Markdown with the claims table, infeasibility in the feasibility study and the plots. ``tuned``:
-    controller name -> (kappa, n_u) of tuned static SNMPCs to compare the agent with."""
+    controller name -> (kappa, n_u) of tuned static SNMPCs to compare the agent with; ``pareto``: the
+    table of ``analysis.pareto.pareto_table``."""
     rows = [
         ("aSNMPC vs sSNMPC, accurate, Monteblanco", PAPER["gain_accurate_monteblanco"], _gain(runs, "asnmpc", "accurate", "monteblanco")),
         ("aSNMPC degradation nominal -> accurate, Monteblanco", PAPER["degradation_nominal_to_accurate"], _change(runs, "asnmpc", "monteblanco", "nominal", "accurate")),
@@ -98,6 +100,16 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned:
         lines += ["", "## Feasibility study (larger noise): infeasible calls per run", "", "| controller | track | infeasible calls (mean) | laps completed |", "| --- | --- | --- | --- |"]
         for _, r in feas.iterrows():
             lines.append(f"| {r.controller} | {r.track} | {r.infeasible_calls:.1f} | {r.laps_completed}/{r.seeds} |")
+    if pareto is not None:
+        grid = pareto[pareto.kind == "static grid"]
+        lines += ["", "## Tracking and constraints: against the static front (accurate, Monteblanco)", "",
+                  f"Mean max |e_lat| and true-h violations per run with 95 % half-widths; the static grid has {int(grid.seeds.max())} seed(s) per",
+                  "pair, the compared controllers their own. Below the front is better than every static pair it is compared with on",
+                  "one axis and no worse on the other; above, some static pair is better on both. `plots/pareto.png` shows it.", "",
+                  "| controller | violations per run | max abs e_lat (m) | position |", "| --- | --- | --- | --- |"]
+        for _, r in pareto[pareto.kind != "static grid"].iterrows():
+            lines.append(f"| {r.controller} | {r.constraint_violations:.1f} ± {np.nan_to_num(r.constraint_violations_ci95):.1f} | "
+                         f"{r.max_abs_e_lat_m:.2f} ± {np.nan_to_num(r.max_abs_e_lat_m_ci95):.2f} | {r.position} |")
     stops = runs[runs.stop_reason != "duration"]
     if len(stops):
         lines += ["", "## Runs that stopped early", "", "| controller | scenario | track | seed | reason | at t [s] |", "| --- | --- | --- | --- | --- | --- |"]

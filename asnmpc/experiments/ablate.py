@@ -9,6 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from asnmpc.analysis import plots
+from asnmpc.analysis.pareto import pareto_table
 from asnmpc.analysis.report import write_report
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
@@ -80,4 +81,9 @@ def run_ablation(spec: AblationSpec, base: list[str], resume: Path | None, execu
             on_grid(name, folder / "grid")
         jobs = spec.jobs([*spec.controllers, name])
     runs, summary = evaluate(jobs, base, folder, executor, workers, address)
-    return folder, runs, summary, write_report(folder, runs, summary, tuned)
+    front = None
+    if grid:
+        front = pareto_table(grid_runs, runs[(runs.scenario == "accurate") & (runs.track == "monteblanco")])
+        write_text_atomic(folder / "pareto.csv", front.to_csv(index=False))
+        plots.pareto(front, folder / "plots" / "pareto.png")
+    return folder, runs, summary, write_report(folder, runs, summary, tuned, front)
