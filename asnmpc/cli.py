@@ -111,6 +111,23 @@ def tracks_import(
     console.print(f"imported '{name}' to {dest}: {f['length_m']} m, v_max {f['v_max_mps']} m/s, lap {f['lap_time_s']} s")
 
 
+@tracks_app.command("generate")
+def tracks_generate(
+    name: str = typer.Option(..., "--name", help="Name to store the layout under."),
+    seed: int = typer.Option(0, help="Seed of the random layout."),
+    overwrite: bool = typer.Option(False, help="Replace a track of the same name."),
+    overrides: Optional[list[str]] = OverridesArg,
+) -> None:
+    """Draw a random closed layout within the built-in tracks' ranges into the user track folder."""
+    from asnmpc.experiments.build import planning_ggv, track_library
+
+    cfg, _, _ = _compose({}, overrides)
+    lib = track_library(cfg)
+    dest = lib.generate(name, seed, planning_ggv(cfg), overwrite)
+    f = lib.load(name, planning_ggv(cfg)).figures()
+    console.print(f"generated '{name}' (seed {seed}) at {dest}: {f['length_m']} m, v_max {f['v_max_mps']} m/s, lap {f['lap_time_s']} s")
+
+
 @app.command()
 def simulate(
     track: Optional[str] = typer.Option(None, help="Track name or file (default: monteblanco)."),

@@ -112,12 +112,7 @@ def test_observation_is_invariant_to_a_rigid_motion_of_the_map():
     c, s = np.cos(phi), np.sin(phi)
     moved = Track("oval_moved", c * t.x - s * t.y + shift[0], s * t.x + c * t.y + shift[1], t.v_ref, t.w_left, t.w_right)
     env_b.track = moved
-    env_b.loop.track = moved
-    from asnmpc.sim.simulator import make_planner
-    from asnmpc.track.projection import Projector
-
-    env_b.loop.planner = make_planner(moved, env_b.loop.cfg, *env_b.loop.controller.horizon, env_b.loop.plant)
-    env_b.loop.truth_projector = Projector(moved)
+    env_b.loop.set_track(moved)
     oa, _ = env_a.reset(seed=3)
     ob, _ = env_b.reset(seed=3)
     assert np.allclose(oa, ob, atol=1e-4)
@@ -239,3 +234,19 @@ def test_evaluation_scores_the_same_seeds_every_time(tmp_path):
     r = rows.iloc[0]
     assert r.score == pytest.approx(r.mean_max_abs_e_lat_m + 10.0 * r.early_stops / 2) and r.mean_max_abs_e_lat_m > 0
     assert (tmp_path / "best.zip").is_file() and json.loads((tmp_path / "eval.json").read_text())["best_score"] == pytest.approx(r.score)
+
+
+def test_episodes_on_random_and_named_tracks():
+    """With rl.tracks the environment draws each episode's track; the same seed draws the same one."""
+    env = _env("rl.tracks=[random,oval]")
+    lengths = set()
+    for seed in range(6):
+        env.reset(seed=seed)
+        lengths.add(round(env.track.length, 1))
+        assert env.loop.track is env.track and env.loop.planner.track is env.track
+    obs, r, *_ = env.step(env.action_space.sample())
+    assert np.all(np.isfinite(obs)) and len(lengths) >= 3
+    env.reset(seed=4)
+    a = env.track.length
+    env.reset(seed=4)
+    assert env.track.length == a

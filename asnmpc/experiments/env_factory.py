@@ -4,16 +4,23 @@ Gymnasium entry point: importing this module registers ``asnmpc/ASNMPC-v0``."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import gymnasium
+import numpy as np
 
 from asnmpc.control.mpc import Mpc
 from asnmpc.errors import UserError
-from asnmpc.experiments.build import build_controller, build_loop
+from asnmpc.experiments.build import build_controller, build_loop, build_track, planning_ggv
 from asnmpc.experiments.config import AppConfig, compose_config
 from asnmpc.rl.env import AsnmpcEnv
 from asnmpc.rl.spaces import ActionCodec
+from asnmpc.track.generator import random_layout
+from asnmpc.track.layout import build_layout
+from asnmpc.track.store import make_track
+from asnmpc.track.track import Track
 
+RANDOM = "random"  # in rl.tracks: a new random layout each episode
 ENV_ID = "asnmpc/ASNMPC-v0"
 
 
@@ -30,12 +37,32 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
     mpc = build_controller(cfg)
     assert isinstance(mpc, Mpc)
     codec = ActionCodec(cfg.adapt.mode, mpc.s.N, mpc.kappa, mpc.n_u)
-    return AsnmpcEnv(build_loop(cfg, mpc), cfg.rl, codec)
+    return AsnmpcEnv(build_loop(cfg, mpc), cfg.rl, codec, track_source(cfg))
+
+
+def track_source(cfg: AppConfig) -> Callable[[np.random.Generator], Track] | None:
+    """The draw of an episode's track for ``rl.tracks`` (named tracks loaded once, ``random`` drawn anew
+    each episode with the planning ggv), or None for the config's track alone."""
+    names = list(cfg.rl.tracks)
+    if not names:
+        return None
+    ggv = planning_ggv(cfg)
+    fixed = {n: build_track(dataclasses.replace(cfg, track=dataclasses.replace(cfg.track, name=n))) for n in names if n != RANDOM}
+
+    def draw(rng: np.random.Generator) -> Track:
+        name = names[int(rng.integers(len(names)))]
+        if name != RANDOM:
+            return fixed[name]
+        doc = random_layout(rng, RANDOM)
+        return make_track(RANDOM, build_layout(RANDOM, doc["layout"]), ggv, doc["v_top_mps"])
+
+    return draw
 
 
 def evaluation_config(cfg: AppConfig) -> AppConfig:
-    """An evaluation runs ``sim.duration_s`` from the configured start, never truncated early."""
-    rl = dataclasses.replace(cfg.rl, time_limit_s=cfg.sim.duration_s, truncate_on_infeasible=False, random_start=False, stop_at_lap=False)
+    """An evaluation runs ``sim.duration_s`` from the configured start on ``track.name``, never truncated early."""
+    rl = dataclasses.replace(cfg.rl, time_limit_s=cfg.sim.duration_s, truncate_on_infeasible=False, random_start=False, stop_at_lap=False,
+                             tracks=[])
     return dataclasses.replace(cfg, rl=rl)
 
 

@@ -15,13 +15,15 @@ truncated at the first infeasible interval (when configured) or at the time limi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
 
 from asnmpc.rl.spaces import ActionCodec, observation_fields
 from asnmpc.sim.simulator import ClosedLoop
+from asnmpc.track.track import Track
 
 OBS_CLIP = 10.0
 
@@ -39,6 +41,9 @@ class EnvSettings:
     random_start: bool = True
     ref_stride: int = 2
     stop_at_lap: bool = True  # evaluation runs a fixed duration instead
+    # Episode tracks, one drawn uniformly per episode: track names, or ``random`` for a new random layout
+    # each time (``track.generator``). Empty: ``track.name`` only.
+    tracks: list[str] = field(default_factory=list)
 
 
 class AsnmpcEnv(gym.Env):
@@ -48,9 +53,12 @@ class AsnmpcEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, loop: ClosedLoop, settings: EnvSettings, codec: ActionCodec) -> None:
+    def __init__(self, loop: ClosedLoop, settings: EnvSettings, codec: ActionCodec,
+                 track_source: Callable[[np.random.Generator], Track] | None = None) -> None:
+        """``track_source`` draws each episode's track (from the environment's generator); None keeps the loop's."""
         super().__init__()
         self.loop, self.settings, self.codec = loop, settings, codec
+        self.track_source = track_source
         self.track, self.mpc = loop.track, loop.controller
         n_p, ts = self.mpc.s.N, self.mpc.s.Ts
         self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / loop.cfg.dt)), 1)
@@ -89,6 +97,9 @@ class AsnmpcEnv(gym.Env):
         noise_seed = int(self.np_random.integers(2**31 - 1))
         if options and "noise_seed" in options:
             noise_seed = int(options["noise_seed"])
+        if self.track_source is not None:
+            self.track = self.track_source(self.np_random)
+            self.loop.set_track(self.track)
         start = float(self.np_random.uniform(0.0, self.track.length)) if self.settings.random_start else self.loop.cfg.start_s
         if options and "start_s" in options:
             start = float(options["start_s"])

@@ -117,7 +117,6 @@ class ClosedLoop:
         (all zero without noise): the hook for a controller that assumes the simulated sigmas.
         ``planner_vehicle``: the vehicle the re-timing planner accelerates with (default: the plant)."""
         settings.check()
-        self.track = track
         self.plant = plant
         self.controller = controller
         self.cfg = settings
@@ -125,10 +124,15 @@ class ClosedLoop:
         self.sigma_listener = sigma_listener
         self.ggv = Ggv(plant.ggv)
         self._step = FastCall(step_function(plant, settings.dt, settings.substeps, "plant"))
-        n_ref, dt_ref = controller.horizon
-        self.planner = make_planner(track, settings, n_ref, dt_ref, planner_vehicle or plant)
+        self.planner_vehicle = planner_vehicle or plant
+        self.set_track(track)
         self.estimator = MovingAverage(settings.estimate_window)
-        self.actuation = Actuation(settings.actuation, dt_ref)
+        self.actuation = Actuation(settings.actuation, controller.horizon[1])
+
+    def set_track(self, track: Track) -> None:
+        """Run on ``track`` from the next ``reset``: its reference window and the projection of the truth."""
+        self.track = track
+        self.planner = make_planner(track, self.cfg, *self.controller.horizon, self.planner_vehicle)
         self.truth_projector = Projector(track)
 
     @property

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from asnmpc.errors import UserError
 from asnmpc.paths import BUILTIN_TRACKS_DIR
 from asnmpc.track.importers import import_tum_control, import_tumftm_csv
-from asnmpc.track.store import load_track_file, make_track, save_points_track
+from asnmpc.track.generator import random_layout
+from asnmpc.track.layout import build_layout
+from asnmpc.track.store import load_track_file, make_track, save_layout_track, save_points_track
 from asnmpc.track.track import Track
 from asnmpc.vehicle.ggv import Ggv
 
@@ -50,12 +54,29 @@ class TrackLibrary:
             return make_track(path.stem, import_tum_control(path), ggv, v_top, source=str(path))
         return load_track_file(path, ggv, v_top)
 
-    def import_file(self, src: Path, name: str, ggv: Ggv, raceline: Path | None = None, overwrite: bool = False) -> Path:
-        """Convert an external file into the project format under ``user_dir/NAME.yaml``; nothing is written on error."""
+    def generate(self, name: str, seed: int, ggv: Ggv, overwrite: bool = False) -> Path:
+        """A random layout (``track.generator``) drawn from ``seed``, stored as ``user_dir/NAME.yaml``."""
+        doc = random_layout(np.random.default_rng(seed), name)
+        doc["description"] += f", drawn from seed {seed}"
+        dest = self._destination(name, overwrite)
+        make_track(name, build_layout(name, doc["layout"]), ggv, doc["v_top_mps"])  # validate before writing
+        save_layout_track(dest, doc)
+        return dest
+
+    def _destination(self, name: str, overwrite: bool) -> Path:
+        """The user-folder file for a new track ``name``: a valid name, no built-in's, free unless ``overwrite``."""
         if not name or not name.replace("_", "").replace("-", "").isalnum():
             raise UserError(f"track name '{name}': use letters, digits, '-' and '_' only")
         if (self.builtin_dir / f"{name}{SUFFIX}").exists():
             raise UserError(f"track name '{name}' is a built-in track; choose another --name")
+        dest = self.user_dir / f"{name}{SUFFIX}"
+        if dest.exists() and not overwrite:
+            raise UserError(f"track '{name}' exists already at {dest} (use --overwrite)")
+        return dest
+
+    def import_file(self, src: Path, name: str, ggv: Ggv, raceline: Path | None = None, overwrite: bool = False) -> Path:
+        """Convert an external file into the project format under ``user_dir/NAME.yaml``; nothing is written on error."""
+        self._destination(name, True)
         src = Path(src)
         if src.suffix == ".csv":
             if raceline is not None:
@@ -65,9 +86,7 @@ class TrackLibrary:
             arrays = import_tum_control(src, raceline)
         else:
             raise UserError(f"{src}: unknown track format '{src.suffix}' (expected .json TUM-CONTROL or .csv TUMFTM)")
-        dest = self.user_dir / f"{name}{SUFFIX}"
-        if dest.exists() and not overwrite:
-            raise UserError(f"track '{name}' exists already at {dest} (use --overwrite)")
+        dest = self._destination(name, overwrite)
         make_track(name, arrays, ggv, None)  # validate before writing
         desc = f"Imported from {src.name}" + (f" with race line {raceline.name}" if raceline else "")
         save_points_track(dest, name, arrays, desc)

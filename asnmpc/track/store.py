@@ -81,6 +81,11 @@ def load_track_file(path: Path, ggv: Ggv, v_top: float | None = None) -> Track:
         raise UserError(f"{path}: malformed track data ({e})") from None
 
 
+def save_layout_track(path: Path, doc: dict[str, Any]) -> None:
+    """Write a layout mapping (``name``, ``description``, ``v_top_mps``, ``layout``) as a project track file (atomically)."""
+    write_text_atomic(path, yaml.safe_dump({"format": FORMAT, **doc}, sort_keys=False, default_flow_style=None, width=10_000))
+
+
 def save_points_track(path: Path, name: str, arrays: dict[str, np.ndarray], description: str) -> None:
     """Write per-point arrays as a project track file (atomically)."""
     pts = {k: [round(float(v), 4) for v in arrays[k]] for k in ("x", "y", "w_left", "w_right", "v") if k in arrays}
