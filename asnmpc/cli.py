@@ -17,6 +17,8 @@ from asnmpc.threads import pin_blas_env
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Adaptive stochastic NMPC experiment runner.")
 tracks_app = typer.Typer(no_args_is_help=True, help="List, show, plot and import tracks.")
 app.add_typer(tracks_app, name="tracks")
+agents_app = typer.Typer(no_args_is_help=True, help="Ship trained agents into asnmpc/agents/.")
+app.add_typer(agents_app, name="agents")
 # Tables are wide: outside a terminal (pipes, CI logs) do not fold them to 80 columns.
 console = Console(width=None if sys.stdout.isatty() else 200)
 err_console = Console(stderr=True)
@@ -126,6 +128,18 @@ def tracks_generate(
     dest = lib.generate(name, seed, planning_ggv(cfg), overwrite)
     f = lib.load(name, planning_ggv(cfg)).figures()
     console.print(f"generated '{name}' (seed {seed}) at {dest}: {f['length_m']} m, v_max {f['v_max_mps']} m/s, lap {f['lap_time_s']} s")
+
+
+@agents_app.command("ship")
+def agents_ship(
+    run: Path = typer.Argument(..., help="A training run folder (runs/train/<folder>)."),
+    name: str = typer.Option(..., "--name", help="The agent's name: both, kappa, uph, or a new one."),
+) -> None:
+    """Copy a training run's selected policy (best.zip), its resumable checkpoint and record into asnmpc/agents/NAME/."""
+    from asnmpc.experiments.agents import ship
+
+    dest = ship(run, name)
+    console.print(f"shipped {run} as '{name}': {dest} (continue it with: asnmpc train --resume {dest})")
 
 
 @app.command()

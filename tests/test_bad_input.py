@@ -79,6 +79,7 @@ CASES = [
     (["ablate", "--resume", "{tmp}/other"], "not of asnmpc ablate"),
     (["eval", "--resume", "{tmp}/empty"], "plan.json"),
     (["train", "--resume", "{tmp}/empty"], "not a training run folder"),
+    (["agents", "ship", "{tmp}/empty", "--name", "x"], "not a training run folder to ship"),
     # CLI options
     (["bench", "--calls", "0"], "--calls"),
     (["train", "--n-envs", "0"], "--n-envs"),
@@ -95,7 +96,7 @@ def test_bad_input_is_one_error_line(tmp_path, monkeypatch, capsys, args, needle
     _files(tmp_path)
     runs = tmp_path / "runs"
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
-    if argv[0] != "tracks":
+    if argv[0] not in ("tracks", "agents"):
         argv.append(f"paths.runs_dir={runs}")
     monkeypatch.setattr(sys, "argv", ["asnmpc", *argv])
     with pytest.raises(SystemExit) as exit_:

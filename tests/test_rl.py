@@ -250,3 +250,17 @@ def test_episodes_on_random_and_named_tracks():
     a = env.track.length
     env.reset(seed=4)
     assert env.track.length == a
+
+
+def test_a_shipped_agent_folder_resumes_training(tmp_path):
+    from asnmpc.experiments.agents import ship
+
+    r = _train(tmp_path, "--steps", "16", *TINY, f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (run,) = (tmp_path / "train").iterdir()
+    agent = ship(run, "tiny", tmp_path / "agents")
+    assert (agent / "policy.zip").read_bytes() == (run / "best.zip").read_bytes()
+    assert (agent / "checkpoints" / "last.zip").is_file() and (agent / "layout.json").is_file()
+    r = _train(tmp_path, "--resume", str(agent), "--steps", "24")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((agent / "checkpoints" / "state.json").read_text())["num_timesteps"] == 24

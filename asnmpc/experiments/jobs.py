@@ -15,13 +15,13 @@ import numpy as np
 
 from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
+from asnmpc.experiments.agents import AGENTS_DIR
 from asnmpc.experiments.build import build_controller, build_loop, build_track
 from asnmpc.experiments.config import check_effective, compose_config, to_yaml
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
 
-AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # name -> (config overrides, shipped agent or None)
 CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
     "nmpc": (["controller=nmpc"], None),

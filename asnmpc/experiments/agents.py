@@ -1,0 +1,47 @@
+"""Shipping a trained agent: a training run folder's selected policy, its resumable checkpoint and its
+record, copied into ``asnmpc/agents/<name>/``, where ``eval`` finds it and ``train --resume`` goes on."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from asnmpc.errors import UserError
+from asnmpc.rl.policy import LAYOUT
+
+AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
+# What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present.
+RECORD = ("config.yaml", "overrides.yaml", "meta.json", "train.json", LAYOUT, "eval.csv", "eval.json", "monitor.monitor.csv",
+          "learning_curve.png", "checkpoints/last.zip", "checkpoints/state.json")
+
+
+def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR) -> Path:
+    """Copy the training run ``run`` into ``agents_dir/name`` (replacing what was there); returns the folder.
+
+    ``policy.zip`` is the run's ``best.zip`` (the multi-seed evaluation's choice) when it has one. The
+    checkpoint and ``config.yaml`` make the folder a training run itself: ``train --resume`` continues it.
+    """
+    run = Path(run)
+    for need in ("config.yaml", "train.json", LAYOUT, "checkpoints/last.zip"):
+        if not (run / need).is_file():
+            raise UserError(f"{run}: not a training run folder to ship (no {need})")
+    if not name or not name.replace("_", "").replace("-", "").isalnum():
+        raise UserError(f"agent name '{name}': use letters, digits, '-' and '_' only")
+    policy = run / "best.zip" if (run / "best.zip").is_file() else run / "policy.zip"
+    if not policy.is_file():
+        raise UserError(f"{run}: no best.zip or policy.zip to ship")
+    dest = Path(agents_dir) / name
+    tmp = dest.parent / f".{name}.partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "checkpoints").mkdir(parents=True)
+    shutil.copy2(policy, tmp / "policy.zip")
+    for rel in RECORD:
+        if (run / rel).is_file():
+            shutil.copy2(run / rel, tmp / rel)
+    for old in (run / "logs").glob("progress*.csv"):
+        shutil.copy2(old, tmp / old.name)
+    if (dest / "README.md").is_file():
+        shutil.copy2(dest / "README.md", tmp / "README.md")
+    shutil.rmtree(dest, ignore_errors=True)
+    tmp.rename(dest)
+    return dest
