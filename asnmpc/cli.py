@@ -15,7 +15,7 @@ from asnmpc.errors import UserError
 from asnmpc.threads import pin_blas_env
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Adaptive stochastic NMPC experiment runner.")
-tracks_app = typer.Typer(no_args_is_help=True, help="List, show, plot and import tracks.")
+tracks_app = typer.Typer(no_args_is_help=True, help="List, show, plot, import and generate tracks.")
 app.add_typer(tracks_app, name="tracks")
 agents_app = typer.Typer(no_args_is_help=True, help="Ship trained agents into asnmpc/agents/.")
 app.add_typer(agents_app, name="agents")
