@@ -154,7 +154,8 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     eval_vec = None
     if eval_every > 0 and make_eval_env is not None:
         eval_factories = [worker(make_eval_env) for _ in range(eval_episodes)]
-        eval_vec = SubprocVecEnv(eval_factories, start_method="fork") if eval_episodes > 1 else DummyVecEnv(eval_factories)
+        # Wrapped like the training env (SB3's EvalCallback warns on a type mismatch); it logs to no file.
+        eval_vec = VecMonitor(SubprocVecEnv(eval_factories, start_method="fork") if eval_episodes > 1 else DummyVecEnv(eval_factories))
         callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, early_stop_penalty_m))
     remaining = total_steps - model.num_timesteps
     try:
