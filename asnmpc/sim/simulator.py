@@ -10,8 +10,8 @@ import pandas as pd
 
 from asnmpc.control.base import Controller
 from asnmpc.errors import UserError
-from asnmpc.sim.actuation import Actuation
 from asnmpc.fastcall import FastCall
+from asnmpc.sim.actuation import Actuation
 from asnmpc.sim.disturbance import SIGMA_KEYS, NoiseProcess
 from asnmpc.sim.estimator import PAPER_WINDOWS, MovingAverage
 from asnmpc.sim.metrics import summarize
