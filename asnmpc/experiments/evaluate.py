@@ -13,7 +13,7 @@ from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.analysis import plots
 from asnmpc.experiments.build import build_track, runs_root
-from asnmpc.experiments.config import compose_config, override_keys, to_yaml
+from asnmpc.experiments.config import compose_config, to_yaml
 from asnmpc.experiments.executor import check_executor, run_all
 from asnmpc.experiments.jobs import Job, run_job
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
@@ -93,7 +93,7 @@ def open_study(command: str, base: list[str], spec: dict, label: str, resume: Pa
     command whose plan is this one. Bad input writes nothing."""
     check_executor(spec.get("executor", "local"))
     # Where outputs go (paths.*) and how jobs run (executor) do not change a result; the rest must match.
-    results_base = [o for o in base if not override_keys([o]) or not next(iter(override_keys([o]))).startswith("paths.")]
+    results_base = [o for o in base if not o.lstrip("+~").startswith("paths.")]
     plan_doc = {"command": command, "base": results_base, **{k: v for k, v in spec.items() if k != "executor"}}
     if resume is not None:
         resume = Path(resume)
