@@ -299,9 +299,9 @@ def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) ->
     """``asnmpc bench --quality``: import the TUM line into the run folder, run both cases, print and write the table."""
     import sys as _sys
 
-    from rich.progress import Progress
-
     import json
+
+    from rich.progress import Progress
 
     from asnmpc.atomic import write_atomic, write_text_atomic
     from asnmpc.experiments.bench import (QUALITY_CASES, QUALITY_OVERRIDES, ROBUST_KAPPAS, ROBUST_MAX_RATIO, ROBUST_SEEDS, TUM_LINE_FILES,
@@ -322,7 +322,6 @@ def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) ->
         for case in QUALITY_CASES:
             cfg, _, _ = _compose({}, [*QUALITY_OVERRIDES, f"track.name={track_file}", f"disturbance={case[0]}", *overrides])
             cases.append((cfg, case))
-        write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": base.seed}, _sys.argv))
         robust = []
         for kappa in ROBUST_KAPPAS:
             for seed in ROBUST_SEEDS:
