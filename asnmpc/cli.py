@@ -297,9 +297,8 @@ def bench(
 
 def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) -> None:
     """``asnmpc bench --quality``: import the TUM line into the run folder, run both cases, print and write the table."""
-    import sys as _sys
-
     import json
+    import sys as _sys
 
     from rich.progress import Progress
 

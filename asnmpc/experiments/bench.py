@@ -129,7 +129,7 @@ def _run_figures(cfg: AppConfig) -> dict:
     t0 = time.perf_counter()
     res = loop.run()
     s = dict(res.summary)
-    s["failed_calls"] = int(sum(s[f"calls_{k}"] for k in ("qp_failure", "nan", "infeasible")))
+    s["failed_calls"] = s["infeasible_calls"]  # every status other than ok
     s["steps_h_above_1"] = int((res.log["h"] > 1.0).sum())
     s["wall_s"] = time.perf_counter() - t0
     return s
