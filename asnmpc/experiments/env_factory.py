@@ -16,8 +16,7 @@ from asnmpc.experiments.config import AppConfig, compose_config
 from asnmpc.rl.env import AsnmpcEnv
 from asnmpc.rl.spaces import ActionCodec
 from asnmpc.track.generator import random_layout
-from asnmpc.track.layout import build_layout
-from asnmpc.track.store import make_track
+from asnmpc.track.store import layout_track
 from asnmpc.track.track import Track
 
 RANDOM = "random"  # in rl.tracks: a new random layout each episode
@@ -53,8 +52,7 @@ def track_source(cfg: AppConfig) -> Callable[[np.random.Generator], Track] | Non
         name = names[int(rng.integers(len(names)))]
         if name != RANDOM:
             return fixed[name]
-        doc = random_layout(rng, RANDOM)
-        return make_track(RANDOM, build_layout(RANDOM, doc["layout"]), ggv, doc["v_top_mps"])
+        return layout_track(random_layout(rng, RANDOM), ggv)
 
     return draw
 

@@ -10,8 +10,7 @@ from asnmpc.errors import UserError
 from asnmpc.paths import BUILTIN_TRACKS_DIR
 from asnmpc.track.importers import import_tum_control, import_tumftm_csv
 from asnmpc.track.generator import random_layout
-from asnmpc.track.layout import build_layout
-from asnmpc.track.store import load_track_file, make_track, save_layout_track, save_points_track
+from asnmpc.track.store import layout_track, load_track_file, make_track, save_layout_track, save_points_track
 from asnmpc.track.track import Track
 from asnmpc.vehicle.ggv import Ggv
 
@@ -59,7 +58,7 @@ class TrackLibrary:
         doc = random_layout(np.random.default_rng(seed), name)
         doc["description"] += f", drawn from seed {seed}"
         dest = self._destination(name, overwrite)
-        make_track(name, build_layout(name, doc["layout"]), ggv, doc["v_top_mps"])  # validate before writing
+        layout_track(doc, ggv)  # validate before writing
         save_layout_track(dest, doc)
         return dest
 

@@ -43,6 +43,14 @@ def make_track(name: str, arrays: dict[str, np.ndarray], ggv: Ggv, v_top: float 
     return Track(name, x, y, v, w_left, w_right, description=description, source=source)
 
 
+def layout_track(doc: dict[str, Any], ggv: Ggv) -> Track:
+    """The track of a layout mapping (``name``, ``layout``, optional ``v_top_mps`` and ``description``),
+    such as ``track.generator.random_layout`` draws."""
+    name = str(doc["name"])
+    top = doc.get("v_top_mps")
+    return make_track(name, build_layout(name, doc["layout"]), ggv, None if top is None else float(top), str(doc.get("description", "")))
+
+
 def read_track_file(path: Path) -> dict[str, Any]:
     """Parse a project track file into its mapping, with a clear error for malformed YAML."""
     try:
