@@ -1,6 +1,6 @@
 """Interrupted work: a killed ablate resumes to the same tables as an uninterrupted run with the same
 seeds (which also shows that a seed fixes runs.csv bit for bit, timing aside), and a killed training
-resumes from its last checkpoint, optimizer state included."""
+resumes from its last checkpoint to the policy of an uninterrupted training, bit for bit."""
 
 from __future__ import annotations
 
@@ -57,24 +57,52 @@ def test_a_killed_ablate_resumes_to_the_same_tables(tmp_path):
     assert other.returncode == 2 and "another study" in other.stderr
 
 
-def test_a_killed_training_resumes_from_its_checkpoint(tmp_path):
+def _params(path):
     from stable_baselines3 import PPO
 
-    tiny = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=0",
-            "rl.time_limit_s=12", "controller.mpc.N=12", "controller.mpc.n_u=8"]
-    proc = _start("train", "--n-envs", "1", "--steps", "40", *tiny, f"paths.runs_dir={tmp_path}")
-    state = lambda: next(iter(tmp_path.glob("train/*/checkpoints/state.json")), None)  # noqa: E731
+    model = PPO.load(str(path), device="cpu")
+    return model, {**model.policy.state_dict(), **{f"adam.{k}": v for k, v in _flat(model.policy.optimizer.state_dict()["state"])}}
+
+
+def _flat(state: dict):
+    for i, moments in state.items():
+        for name, val in moments.items():
+            yield f"{i}.{name}", val
+
+
+def test_a_killed_training_resumes_to_the_uninterrupted_policy(tmp_path):
+    import torch
+
+    tiny = ["--n-envs", "1", "--steps", "40", "ppo.n_steps=8", "ppo.batch_size=4", "ppo.n_epochs=2", "ppo.checkpoint_every=8",
+            "ppo.eval_every=16", "ppo.eval_episodes=1", "rl.time_limit_s=3", "sim.duration_s=6", "controller.mpc.N=12",
+            "controller.mpc.n_u=8"]
+    ref = _cli("train", *tiny, f"paths.runs_dir={tmp_path / 'a'}")
+    assert ref.returncode == 0, ref.stderr
+    (ref_folder,) = (tmp_path / "a" / "train").iterdir()
+
+    root = tmp_path / "b"
+    proc = _start("train", *tiny, f"paths.runs_dir={root}")
+    state = lambda: next(iter(root.glob("train/*/checkpoints/state.json")), None)  # noqa: E731
     _kill_when(proc, lambda: state() is not None and json.loads(state().read_text())["num_timesteps"] >= 16)
     folder = state().parent.parent
     assert not (folder / "policy.zip").exists()
     at_kill = json.loads(state().read_text())["num_timesteps"]
-    checkpoint = PPO.load(str(folder / "checkpoints" / "last.zip"), device="cpu")
+    checkpoint, _ = _params(folder / "checkpoints" / "last.zip")
     assert checkpoint.num_timesteps == at_kill and checkpoint.policy.optimizer.state_dict()["state"]  # Adam's moments are kept
     r = _cli("train", "--resume", str(folder))
     assert r.returncode == 0, r.stderr
     assert json.loads(state().read_text())["num_timesteps"] == 40
-    model = PPO.load(str(folder / "policy.zip"), device="cpu")
-    assert model.num_timesteps == 40
+
+    # The same network and optimizer state, bit for bit, as the training that was never interrupted ...
+    (model, resumed), (_, uninterrupted) = _params(folder / "policy.zip"), _params(ref_folder / "policy.zip")
+    assert model.num_timesteps == 40 and resumed.keys() == uninterrupted.keys()
+    for key, val in uninterrupted.items():
+        assert torch.equal(resumed[key], val), key
+    # ... and the same logs: episodes (wall-clock column aside) and evaluations, none twice.
+    episodes = [pd.read_csv(f / "monitor.monitor.csv", skiprows=1).drop(columns="t") for f in (ref_folder, folder)]
+    assert len(episodes[0]) >= 8
+    pd.testing.assert_frame_equal(*episodes)
+    pd.testing.assert_frame_equal(pd.read_csv(ref_folder / "eval.csv"), pd.read_csv(folder / "eval.csv"))
     progress_before = pd.read_csv(folder / "logs" / f"progress.before-{at_kill}.csv")
     assert progress_before["time/total_timesteps"].max() <= at_kill
     assert pd.read_csv(folder / "logs" / "progress.csv")["time/total_timesteps"].min() > at_kill

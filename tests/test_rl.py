@@ -128,7 +128,7 @@ def _train(tmp_path, *args):
 
 
 TINY = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=16", "ppo.eval_episodes=2",
-        "sim.duration_s=5", *SHORT]
+        "sim.duration_s=5", "rl.time_limit_s=3", *SHORT[1:]]  # training episodes of 4 steps: 2 per rollout
 
 
 def test_short_training_writes_a_loadable_policy_and_resume_continues(tmp_path):

@@ -77,7 +77,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume
     try:
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show,
-              init_logits=init, early_stop_penalty_m=p.eval_early_stop_penalty_m)
+              init_logits=init, early_stop_penalty_m=p.eval_early_stop_penalty_m, say=say)
     finally:
         learning_curve(folder, folder / "learning_curve.png")
     return folder

@@ -1,10 +1,12 @@
 """PPO training of the look-ahead agent (Stable-Baselines3) with progress, checkpoints and resume.
 
 Policy network: SB3's MlpPolicy, two tanh layers (``ppo.net_arch``, default 64 x 64) for the policy and
-the value function, on the normalised observation. SB3's own callbacks do the bookkeeping: a checkpoint
-(``checkpoints/last.zip``, written atomically every ``ppo.checkpoint_every`` steps; ``resume`` continues
-from it with the same step counter), an evaluation on fixed seeds every ``ppo.eval_every`` steps (the best
-is ``best.zip``) and the progress bar.
+the value function, on the normalised observation. SB3's callbacks do the bookkeeping: fresh episodes at
+every rollout start (``FreshEpisodes``), so that the checkpoint taken there (``checkpoints/last.zip``,
+written atomically at least every ``ppo.checkpoint_every`` steps) holds the whole training state and
+``resume`` continues it exactly; an evaluation on fixed seeds every ``ppo.eval_every`` steps (the best is
+``best.zip``) and the progress bar. SB3's ``CheckpointCallback`` saves within a rollout, where the
+environments' state would be lost.
 """
 
 from __future__ import annotations
@@ -12,13 +14,15 @@ from __future__ import annotations
 import csv
 import json
 import os
+import random
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
@@ -29,32 +33,100 @@ from asnmpc.threads import single_thread
 EnvFactory = Callable[[], object]
 
 
-def save_model_atomic(model: PPO, path: Path) -> None:
-    """Save the model (a zip) so that ``path`` is always a whole file."""
+RESUME_ENTRY = "asnmpc_resume.json"  # an extra member of a checkpoint zip (SB3's loader reads only its own)
+
+
+def save_model_atomic(model: PPO, path: Path, resume_state: dict | None = None) -> None:
+    """Save the model (a zip) so that ``path`` is always a whole file; ``resume_state`` (JSON) goes into the same zip."""
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as f:
             model.save(f)
+        if resume_state is not None:
+            with zipfile.ZipFile(tmp, "a") as z:
+                z.writestr(RESUME_ENTRY, json.dumps(resume_state))
 
     write_atomic(path, write)
 
 
-class AtomicCheckpoint(CheckpointCallback):
-    """SB3's checkpoint callback keeping one resumable checkpoint, ``checkpoints/last.zip`` (policy and
-    optimizer state), written atomically every ``save_freq`` calls, with the step counter in ``state.json``."""
+def rng_state() -> dict:
+    """The global generators a PPO update draws from: torch (actions), numpy (minibatches), Python's."""
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, internal, gauss_next = random.getstate()
+    return {"torch": torch.get_rng_state().tolist(), "numpy": [kind, keys.tolist(), pos, has_gauss, gauss],
+            "python": [version, list(internal), gauss_next]}
 
-    def __init__(self, folder: Path, save_freq: int) -> None:
-        super().__init__(save_freq=save_freq, save_path=str(folder / "checkpoints"), name_prefix="last")
-        self.folder = folder
+
+def set_rng_state(state: dict) -> None:
+    torch.set_rng_state(torch.tensor(state["torch"], dtype=torch.uint8))
+    kind, keys, pos, has_gauss, gauss = state["numpy"]
+    np.random.set_state((kind, np.array(keys, dtype=np.uint32), pos, has_gauss, gauss))
+    version, internal, gauss_next = state["python"]
+    random.setstate((version, tuple(internal), gauss_next))
+
+
+def read_resume_state(path: Path) -> dict | None:
+    """The resume state saved in a checkpoint zip; None for a checkpoint written without one."""
+    with zipfile.ZipFile(path) as z:
+        return json.loads(z.read(RESUME_ENTRY)) if RESUME_ENTRY in z.namelist() else None
+
+
+def episode_seed(seed: int, num_timesteps: int) -> int:
+    """The seed of the episodes that start the rollout at ``num_timesteps`` (worker i adds i)."""
+    return int(np.random.SeedSequence([seed, num_timesteps]).generate_state(1)[0] >> 1)
+
+
+class FreshEpisodes(BaseCallback):
+    """Starts every rollout with new episodes seeded by ``episode_seed(seed, num_timesteps)``.
+
+    The episodes that were running are cut (PPO bootstraps their last step from the value function, as
+    for a time limit), so nothing of the environments carries over a rollout boundary: a checkpoint
+    taken there (the model, the optimizer and ``rng_state``) is the whole state of the training, and a
+    resumed training repeats an uninterrupted one bit for bit.
+    """
+
+    def __init__(self, seed: int) -> None:
+        super().__init__()
+        self.seed = seed
+
+    def _on_rollout_start(self) -> None:
+        env = self.training_env
+        env.seed(episode_seed(self.seed, int(self.num_timesteps)))
+        self.model._last_obs = env.reset()
+        self.model._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
 
     def _on_step(self) -> bool:
-        if self.n_calls % self.save_freq == 0:
+        return True
+
+
+class AtomicCheckpoint(BaseCallback):
+    """The one resumable checkpoint, ``checkpoints/last.zip``: policy, optimizer state and the random
+    generators (``rng_state``) with the number of monitor rows written by then, saved atomically at the
+    first rollout start after every ``every`` environment steps, and at the end. The step counter is
+    repeated in ``state.json`` for people and scripts."""
+
+    def __init__(self, folder: Path, every: int, monitor: Path) -> None:
+        super().__init__()
+        self.folder, self.every, self.monitor = folder, every, monitor
+        self._saved_block = -1
+
+    def _on_training_start(self) -> None:
+        self._saved_block = self.num_timesteps // self.every
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps // self.every > self._saved_block:
             self.save()
+
+    def _on_step(self) -> bool:
         return True
 
     def save(self) -> None:
-        save_model_atomic(self.model, self.folder / "checkpoints" / "last.zip")
-        write_text_atomic(self.folder / "checkpoints" / "state.json", json.dumps({"num_timesteps": int(self.model.num_timesteps)}))
+        n = int(self.model.num_timesteps)
+        rows = max(len(self.monitor.read_text().splitlines()) - 2, 0) if self.monitor.is_file() else 0
+        save_model_atomic(self.model, self.folder / "checkpoints" / "last.zip",
+                          {"num_timesteps": n, "monitor_rows": rows, "rng": rng_state()})
+        write_text_atomic(self.folder / "checkpoints" / "state.json", json.dumps({"num_timesteps": n}))
+        self._saved_block = n // self.every
 
 
 class SeededEval(EvalCallback):
@@ -83,6 +155,10 @@ class SeededEval(EvalCallback):
         if locals_["done"]:
             self._episodes.append((self._running.pop(i), info.get("stop_reason") not in (None, "duration", "lap")))
 
+    def _on_training_start(self) -> None:
+        # Count calls from the step counter, so that a resumed training evaluates at the same steps.
+        self.n_calls = self.num_timesteps // self.training_env.num_envs
+
     def _on_step(self) -> bool:
         due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
         if due:
@@ -107,16 +183,45 @@ class SeededEval(EvalCallback):
         return keep_going
 
 
+def _keep_rows(path: Path, column: str, up_to: int, header_lines: int = 1) -> None:
+    """Drop the rows of the CSV ``path`` whose ``column`` exceeds ``up_to`` (atomically)."""
+    if not path.is_file():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    col = next(csv.reader([lines[header_lines - 1]])).index(column) if len(lines) >= header_lines else 0
+    kept = [ln for ln in lines[header_lines:] if float(next(csv.reader([ln]))[col]) <= up_to]
+    write_text_atomic(path, "".join(lines[:header_lines] + kept))
+
+
+def _rewind_logs(folder: Path, state: dict) -> None:
+    """Put the folder's logs back to the checkpoint ``state``: what was written after it is written again."""
+    n = state["num_timesteps"]
+    monitor = folder / "monitor.monitor.csv"
+    if monitor.is_file():  # a JSON comment line, the header, then one row per episode
+        lines = monitor.read_text().splitlines(keepends=True)
+        write_text_atomic(monitor, "".join(lines[: 2 + state["monitor_rows"]]))
+    _keep_rows(folder / "eval.csv", "num_timesteps", n)
+    progress, before = folder / "logs" / "progress.csv", folder / "logs" / f"progress.before-{n}.csv"
+    if progress.is_file():  # SB3's CSV logger truncates its file: the earlier rows move aside
+        if before.is_file():  # resumed from this checkpoint before: all the current rows come after it
+            progress.unlink()
+        else:
+            _keep_rows(progress, "time/total_timesteps", n)
+            os.replace(progress, before)
+
+
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
           checkpoint_every: int, eval_every: int, make_eval_env: EnvFactory | None = None, eval_episodes: int = 1,
           eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None,
-          early_stop_penalty_m: float = 10.0) -> PPO:
+          early_stop_penalty_m: float = 10.0, say: Callable[[str], None] = print) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``policy.zip`` at the end.
 
     ``init_logits`` is added to the bias of a new policy's action head (see ``ActionCodec.logit_offsets``).
     ``checkpoint_every`` and ``eval_every`` count environment steps over all ``n_envs`` workers; an
     evaluation runs ``eval_episodes`` deterministic episodes of ``make_eval_env``, one worker each, from
-    ``eval_seed`` (see ``SeededEval``).
+    ``eval_seed`` (see ``SeededEval``). Every rollout starts with fresh episodes (``FreshEpisodes``), so a
+    resumed training is the uninterrupted one: the same policy, bit for bit, when no QP hit its time
+    limit (``controller.mpc.qp_time_limit_s``, the one input that depends on the machine's speed).
     """
     folder = Path(folder)
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -124,6 +229,11 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     vec = SubprocVecEnv(factories, start_method="fork") if n_envs > 1 else DummyVecEnv(factories)
     last = folder / "checkpoints" / "last.zip"
     resuming = resume and last.is_file()
+    state = read_resume_state(last) if resuming else None
+    if resuming and state is None:
+        say(f"{last}: a checkpoint without its random state (an older asnmpc): training continues, not as it would have uninterrupted")
+    if state is not None:
+        _rewind_logs(folder, state)
     monitor = folder / "monitor.monitor.csv"
     kept = folder / ".monitor.before-resume.csv"
     if resuming and monitor.is_file():
@@ -135,11 +245,9 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         if kept.is_file():
             os.replace(kept, monitor)
         vec.results_writer = ResultsWriter(str(folder / "monitor"), override_existing=False)
-        # SB3's CSV logger truncates too: the earlier rows move to progress.before-<steps>.csv.
-        earlier = folder / "logs" / "progress.csv"
-        if earlier.is_file():
+        if state is None and (folder / "logs" / "progress.csv").is_file():
             steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]
-            os.replace(earlier, folder / "logs" / f"progress.before-{steps}.csv")
+            os.replace(folder / "logs" / "progress.csv", folder / "logs" / f"progress.before-{steps}.csv")
     vec.seed(seed)
     if resuming:
         model = PPO.load(str(last), env=vec, device="cpu")
@@ -149,8 +257,8 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
             with torch.no_grad():
                 model.policy.action_net.bias += torch.as_tensor(init_logits, dtype=model.policy.action_net.bias.dtype)
     model.set_logger(configure(str(folder / "logs"), ["csv", "tensorboard"]))
-    checkpoint = AtomicCheckpoint(folder, max(checkpoint_every // n_envs, 1))
-    callbacks = [checkpoint]
+    checkpoint = AtomicCheckpoint(folder, max(checkpoint_every, 1), monitor)
+    callbacks = [FreshEpisodes(seed), checkpoint]
     eval_vec = None
     if eval_every > 0 and make_eval_env is not None:
         eval_factories = [worker(make_eval_env) for _ in range(eval_episodes)]
@@ -158,6 +266,8 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         eval_vec = VecMonitor(SubprocVecEnv(eval_factories, start_method="fork") if eval_episodes > 1 else DummyVecEnv(eval_factories))
         callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, early_stop_penalty_m))
     remaining = total_steps - model.num_timesteps
+    if state is not None:
+        set_rng_state(state["rng"])  # after the load, which re-seeds them
     try:
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False, progress_bar=show)
