@@ -56,17 +56,18 @@ def _refs(ref):
     return ref.x, ref.y, ref.yaw, ref.v
 
 
-def _fd_check(rti, x0, U_flat, n_u):
-    rti.linearize(x0, U_flat, 0.42, n_u, SIGMA)
+def _fd_check(rti, x0, ref, U_flat, n_u):
+    ref = _refs(ref)
+    rti.linearize(x0, U_flat, 0.42, n_u, SIGMA, ref)
     dZ, dg = rti.dZ.copy(), rti.dg.copy()
     eps = 1e-6
     err_z = err_g = 0.0
     for j in range(U_flat.size):
         e = np.zeros_like(U_flat)
         e[j] = eps
-        rti.linearize(x0, U_flat + e, 0.42, n_u, SIGMA)
+        rti.linearize(x0, U_flat + e, 0.42, n_u, SIGMA, ref)
         Zp, gp = rti.Z.copy(), rti.g.copy()
-        rti.linearize(x0, U_flat - e, 0.42, n_u, SIGMA)
+        rti.linearize(x0, U_flat - e, 0.42, n_u, SIGMA, ref)
         Zm, gm = rti.Z.copy(), rti.g.copy()
         err_z = max(err_z, np.max(np.abs((Zp - Zm) / (2 * eps) - dZ[:, :, j])) / (1 + np.max(np.abs(dZ[:, :, j]))))
         err_g = max(err_g, np.max(np.abs((gp - gm) / (2 * eps) - dg[:, j])) / (1 + np.max(np.abs(dg[:, j]))))
@@ -75,34 +76,41 @@ def _fd_check(rti, x0, U_flat, n_u):
 
 @pytest.mark.parametrize("n_u", [1, 12, 38])
 def test_structured_jacobian_matches_finite_differences(rti_s, corner, n_u):
-    x0, _, U = corner
+    x0, ref, U = corner
     rng = np.random.default_rng(n_u)
     U_flat = U.ravel(order="F") + rng.normal(size=76) * np.tile([0.5, 0.02], 38)
-    err_z, err_g = _fd_check(rti_s, x0, U_flat, n_u)
+    err_z, err_g = _fd_check(rti_s, x0, ref, U_flat, n_u)
     assert err_z < 1e-6 and err_g < 1e-6
 
 
 def test_nmpc_jacobian_matches_finite_differences(rti_n, corner):
-    x0, _, U = corner
-    err_z, err_g = _fd_check(rti_n, x0, U.ravel(order="F"), 0)
+    x0, ref, U = corner
+    err_z, err_g = _fd_check(rti_n, x0, ref, U.ravel(order="F"), 0)
     assert err_z < 1e-6 and err_g < 1e-6
 
 
-def test_controller_h_is_the_ggv_table_with_braking_at_the_high_speed_limit(rti_s):
+def test_controller_h_is_the_ggv_table_with_braking_at_the_high_speed_limit(vehicle):
     """The controller's h against Ggv.h of the vehicle's table with the braking limit at its high-speed
     value everywhere (the authors' choice); the gradient against central differences."""
     import dataclasses
 
+    from asnmpc.control.solver.condensed import h_function
     from asnmpc.vehicle.ggv import Ggv
+
+    f = h_function(vehicle, brake_at_high_limit=True).map(4000)
+
+    def h_of(X, grad=False):
+        h, dh = f(X.T)
+        return (np.asarray(h).ravel(), np.asarray(dh).T) if grad else (np.asarray(h).ravel(), None)
 
     rng = np.random.default_rng(3)
     X = np.zeros((4000, 8))
     X[:, 3] = rng.uniform(5.0, 20.0, 4000)  # v_lon across the 11.11-12 m/s band
     X[:, 5] = rng.uniform(-0.5, 0.5, 4000)
     X[:, 7] = rng.uniform(-4.5, 3.0, 4000)
-    h, dh = rti_s._h(X, grad=True)
+    h, dh = h_of(X, grad=True)
     v, a = X[:, 3], X[:, 7]
-    g = rti_s.vehicle.ggv
+    g = vehicle.ggv
     table = Ggv(dataclasses.replace(g, ax_min_low_mps2=g.ax_min_high_mps2))
     assert np.allclose(h, table.h(a, v * X[:, 5], v), rtol=1e-12)
     band = (v > g.v_switch_mps) & (v < g.v_switch_high_mps)
@@ -111,7 +119,7 @@ def test_controller_h_is_the_ggv_table_with_braking_at_the_high_speed_limit(rti_
     for i in (3, 5, 7):
         e = np.zeros(8)
         e[i] = eps
-        fd = (rti_s._h(X + e)[0] - rti_s._h(X - e)[0]) / (2 * eps)
+        fd = (h_of(X + e)[0] - h_of(X - e)[0]) / (2 * eps)
         smooth = (np.sign(a + e[7]) == np.sign(a - e[7])) & (np.abs(v - g.v_switch_mps) > 2 * eps) & (np.abs(v - g.v_switch_high_mps) > 2 * eps)
         assert np.allclose(fd[smooth], dh[smooth, i], atol=1e-6)
 
@@ -134,12 +142,14 @@ def test_uph_zero_gives_the_nmpc_even_with_noise(rti_s, rti_n, corner):
 
 @pytest.mark.parametrize("n_u", [5, 25, 38])
 def test_uph_semantics(rti_s, corner, vehicle, n_u):
-    """Samples and PCE below n_u, the expectation continued nominally from E[x_{n_u}] after it."""
-    x0, _, U = corner
+    """Samples and PCE below n_u, the expectation continued nominally from E[x_{n_u}] after it; the
+    line search's value rollout and the linearisation agree."""
+    x0, ref, U = corner
     U_flat = U.ravel(order="F")
-    rti_s.linearize(x0, U_flat, 0.42, n_u, SIGMA)
+    rti_s.linearize(x0, U_flat, 0.42, n_u, SIGMA, _refs(ref))
     Z, var = rti_s.Z.copy(), rti_s.var_h.copy()
-    Xs = rti_s._Xs
+    _, g, var_v, Z_v, Xs = rti_s.evaluate(x0, U_flat, 0.42, n_u, SIGMA, _refs(ref))
+    assert np.allclose(Z, Z_v, rtol=1e-12, atol=1e-12) and np.allclose(g, rti_s.g, rtol=1e-10) and np.allclose(var_v, var, rtol=1e-9, atol=1e-15)
     a0 = rti_s.pce.A[0]
     for k in range(n_u + 1):
         assert np.allclose(Z[k], a0 @ Xs[k], atol=1e-10)
@@ -159,16 +169,16 @@ def test_kappa_and_uph_change_at_run_time_without_rebuild(vehicle, corner, setti
     x0, ref, U = corner
     U_flat = U.ravel(order="F")
     mpc.set_params(kappa=0.2, n_u=25, sigma_w=SIGMA)
-    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w, _refs(ref))
     g1, var = mpc.rti.g.copy(), mpc.rti.var_h.copy()
     mpc.set_params(kappa=1.5)
-    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w, _refs(ref))
     g2 = mpc.rti.g.copy()
     sd = np.sqrt(var + settings.var_eps) - np.sqrt(settings.var_eps)
     assert np.allclose(g2 - g1, 1.3 * sd, atol=1e-12)
     assert np.any(g2 - g1 > 1e-3)
     mpc.set_params(n_u=5)
-    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w)
+    mpc.rti.linearize(x0, U_flat, mpc.kappa, mpc.n_u, mpc.sigma_w, _refs(ref))
     assert np.all(mpc.rti.var_h[4:] == 0) and np.all(mpc.rti.var_h[:4] > 0)
     assert (mpc.rti._fc.f, mpc.rti._fv.f) == functions
 

@@ -36,7 +36,7 @@ def window_lengths(windows: Mapping[str, int]) -> np.ndarray:
 class MovingAverage:
     """Moving average of the last ``n_i`` measurements of each state i (fewer right after ``reset``).
 
-    The yaw is averaged as offsets from the newest measurement wrapped to (-pi, pi], so a window that
+    The yaw is averaged as offsets from the newest measurement wrapped to [-pi, pi), so a window that
     straddles a 2 pi jump of a wrapped heading still averages correctly.
     """
 
@@ -56,5 +56,5 @@ class MovingAverage:
         used = np.minimum(self.n, self._count)
         rows = np.arange(len(self._buf))[:, None] < used[None, :]
         rel = self._buf - z
-        rel[:, _PSI] = np.angle(np.exp(1j * rel[:, _PSI]))
+        rel[:, _PSI] = (rel[:, _PSI] + np.pi) % (2 * np.pi) - np.pi
         return z + np.where(rows, rel, 0.0).sum(axis=0) / used

@@ -17,13 +17,15 @@ from asnmpc.sim.estimator import PAPER_WINDOWS, MovingAverage
 from asnmpc.sim.metrics import summarize
 from asnmpc.track.projection import Projector
 from asnmpc.track.reference import ArcLengthPlanner, Planner
-from asnmpc.track.track import Track, interp_periodic
+from asnmpc.track.track import Track
 from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.model import INPUT_NAMES, STATE_NAMES, net_acceleration_max, step_function
 from asnmpc.vehicle.params import VehicleParams
 
 
 REFERENCES = ("arc_length", "retimed", "timed")
+# Logged per step besides the states and inputs, in the log's column order ("t" first).
+SERIES = ("t", "a_applied", "ref_x", "ref_y", "ref_yaw", "ref_v", "s", "e_lat", "e_v", "h", "solve_ms")
 REFERENCE_FROM = ("true", "measured")
 
 
@@ -81,14 +83,14 @@ class SimResult:
 def initial_state(track: Track, s0: float, vehicle: VehicleParams) -> np.ndarray:
     """On the race line at arc length ``s0``, aligned, at the reference speed and acceleration, steering
     at the kinematic angle."""
-    yaw = float(interp_periodic(track, track.yaw, s0, track.yaw_per_lap))
-    kappa = float(interp_periodic(track, track.kappa, s0))
-    v = float(interp_periodic(track, track.v_ref, s0))
+    yaw = float(track.at("yaw", s0))
+    kappa = float(track.at("kappa", s0))
+    v = float(track.at("v_ref", s0))
     return np.array([
-        float(interp_periodic(track, track.x, s0)),
-        float(interp_periodic(track, track.y, s0)),
+        float(track.at("x", s0)),
+        float(track.at("y", s0)),
         yaw, v, 0.0, v * kappa, np.arctan(vehicle.wheelbase * kappa),
-        float(interp_periodic(track, track.a_ref, s0)),
+        float(track.at("a_ref", s0)),
     ])
 
 
@@ -148,7 +150,9 @@ class ClosedLoop:
         self.planner.reset()
         self.truth_projector.reset()
         self.estimator.reset()
-        self._cols: dict[str, np.ndarray] = {}
+        self._states = np.full((3, n, len(STATE_NAMES)), np.nan)  # true, measured, estimated
+        self._inputs = np.full((n, len(INPUT_NAMES)), np.nan)
+        self._cols = {name: np.full(n, np.nan) for name in SERIES}
         self._extra: dict[str, np.ndarray] = {}
         self._status = np.empty(n, dtype=object)
         self._s_prev = self.truth_projector.project(self.x[0], self.x[1]).s
@@ -174,9 +178,6 @@ class ClosedLoop:
         src = self.x if self.cfg.reference_from == "true" else self.x_est
         self.ref = self.planner.window(src[0], src[1], self.x_est[2], float(np.hypot(self.x_est[3], self.x_est[4])))
 
-    def _arr(self, name: str) -> np.ndarray:
-        return self._cols.setdefault(name, np.full(self.n_steps, np.nan))
-
     @property
     def done(self) -> bool:
         return self.stop_reason is not None
@@ -199,26 +200,26 @@ class ClosedLoop:
             x_plant, u_plant = self.actuation.apply(x, u, x_est)
             # Log the state at t with the input applied from t.
             proj = self.truth_projector.project(x[0], x[1])
-            v_ref_true = float(interp_periodic(track, track.v_ref, proj.s))
-            arr = self._arr
-            arr("t")[k] = t
-            for i, name in enumerate(STATE_NAMES):
-                arr(name)[k] = x[i]
-                arr(f"meas_{name}")[k] = self.x_meas[i]
-                arr(f"est_{name}")[k] = x_est[i]
-            for i, name in enumerate(INPUT_NAMES):
-                arr(name)[k] = u[i]
-            arr("a_applied")[k] = x_plant[7]
-            arr("ref_x")[k], arr("ref_y")[k], arr("ref_yaw")[k], arr("ref_v")[k] = ref.x[0], ref.y[0], ref.yaw[0], ref.v[0]
-            arr("s")[k] = proj.s
-            arr("e_lat")[k] = proj.e_lat
+            v_ref_true = float(track.at("v_ref", proj.s))
+            cols = self._cols
+            cols["t"][k] = t
+            self._states[0, k], self._states[1, k], self._states[2, k] = x, self.x_meas, x_est
+            self._inputs[k] = u
+            cols["a_applied"][k] = x_plant[7]
+            cols["ref_x"][k], cols["ref_y"][k], cols["ref_yaw"][k], cols["ref_v"][k] = ref.x[0], ref.y[0], ref.yaw[0], ref.v[0]
+            cols["s"][k] = proj.s
+            cols["e_lat"][k] = proj.e_lat
             v_true = float(np.hypot(x[3], x[4]))
-            arr("e_v")[k] = v_true - v_ref_true
-            arr("h")[k] = float(self.ggv.h(x_plant[7], x[3] * x[5], v_true))
-            arr("solve_ms")[k] = info.solve_ms
+            cols["e_v"][k] = v_true - v_ref_true
+            cols["h"][k] = float(self.ggv.h(x_plant[7], x[3] * x[5], v_true))
+            cols["solve_ms"][k] = info.solve_ms
             self._status[k] = info.status
+            extra = self._extra
             for key, val in info.values.items():
-                self._extra.setdefault(key, np.full(total, np.nan))[k] = val
+                series = extra.get(key)
+                if series is None:
+                    series = extra[key] = np.full(total, np.nan)
+                series[k] = val
             self.k = k + 1
             n -= 1
             if on_step is not None:
@@ -232,8 +233,8 @@ class ClosedLoop:
                 if cfg.stop_at_lap:
                     self.stop_reason = "lap"
                     break
-            w_l = float(interp_periodic(track, track.w_left, proj.s))
-            w_r = float(interp_periodic(track, track.w_right, proj.s))
+            w_l = float(track.at("w_left", proj.s))
+            w_r = float(track.at("w_right", proj.s))
             if proj.e_lat > w_l + cfg.off_track_margin_m or proj.e_lat < -(w_r + cfg.off_track_margin_m):
                 self.stop_reason = "off_track"
                 break
@@ -253,7 +254,14 @@ class ClosedLoop:
     def log(self, start: int = 0, stop: int | None = None) -> pd.DataFrame:
         """The logged steps ``start:stop`` as a DataFrame."""
         stop = self.k if stop is None else stop
-        data = {name: a[start:stop] for name, a in self._cols.items()}
+        cols = self._cols
+        data = {"t": cols["t"][start:stop]}
+        for i, name in enumerate(STATE_NAMES):
+            for prefix, states in zip(("", "meas_", "est_"), self._states):
+                data[prefix + name] = states[start:stop, i]
+        for i, name in enumerate(INPUT_NAMES):
+            data[name] = self._inputs[start:stop, i]
+        data.update({name: cols[name][start:stop] for name in SERIES[1:]})
         data.update({name: a[start:stop] for name, a in self._extra.items()})
         data["status"] = self._status[start:stop]
         return pd.DataFrame(data)

@@ -3,6 +3,6 @@
 from asnmpc.track.library import TrackLibrary
 from asnmpc.track.projection import Projection, Projector
 from asnmpc.track.reference import Planner, ReferenceWindow
-from asnmpc.track.track import Track, interp_periodic
+from asnmpc.track.track import Track
 
-__all__ = ["TrackLibrary", "Projection", "Projector", "Planner", "ReferenceWindow", "Track", "interp_periodic"]
+__all__ = ["TrackLibrary", "Projection", "Projector", "Planner", "ReferenceWindow", "Track"]

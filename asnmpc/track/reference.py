@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from asnmpc.track.projection import Projector
-from asnmpc.track.track import Track, interp_periodic
+from asnmpc.track.track import Track
 
 
 @dataclass
@@ -26,9 +26,9 @@ class ReferenceWindow:
 def window_at(track: Track, s: np.ndarray, v: np.ndarray, psi: float, dt: float) -> ReferenceWindow:
     """The race line at arc lengths ``s`` (m) with speeds ``v`` (m/s); the yaw is shifted by 2 pi k to
     within pi of ``psi``."""
-    yaw = interp_periodic(track, track.yaw, s, track.yaw_per_lap)
+    yaw = track.at("yaw", s)
     yaw += 2 * np.pi * np.round((psi - yaw[0]) / (2 * np.pi))
-    return ReferenceWindow(x=interp_periodic(track, track.x, s), y=interp_periodic(track, track.y, s), yaw=yaw, v=v, s=s, dt=dt)
+    return ReferenceWindow(x=track.at("x", s), y=track.at("y", s), yaw=yaw, v=v, s=s, dt=dt)
 
 
 class ArcLengthPlanner:
@@ -50,6 +50,9 @@ class ArcLengthPlanner:
         self._t_pts = np.concatenate([[0.0], np.cumsum(track.ds / track.v_ref)])  # time to reach point i from point 0
         self._T = float(self._t_pts[-1])
         self._frac = np.linspace(0.0, 1.0, n_points)
+        laps = int(np.ceil(self.horizon_s / self._T)) + 1  # the window may run over the start line, even twice
+        self._t_ext = np.concatenate([self._t_pts[:-1] + k * self._T for k in range(laps + 1)])
+        self._s_ext = np.concatenate([track.s + k * track.length for k in range(laps + 1)])
 
     def reset(self) -> None:
         self.projector.reset()
@@ -64,13 +67,10 @@ class ArcLengthPlanner:
         i0 = i if np.hypot(t.x[i] - x_pos, t.y[i] - y_pos) <= np.hypot(t.x[j] - x_pos, t.y[j] - y_pos) else i + 1
         # First point (counted on from i0, across laps) whose time from i0 exceeds T_p.
         t0 = self._t_pts[i0 % n] + (i0 // n) * self._T
-        laps = int(np.ceil(self.horizon_s / self._T)) + 1
-        t_ext = np.concatenate([self._t_pts[:-1] + k * self._T for k in range(laps + 1)])
-        i_end = int(np.searchsorted(t_ext, t0 + self.horizon_s, side="right"))
-        s_ext = np.concatenate([t.s + k * t.length for k in range(laps + 1)])
-        s_start, s_end = s_ext[i0], s_ext[i_end]
+        i_end = int(np.searchsorted(self._t_ext, t0 + self.horizon_s, side="right"))
+        s_start, s_end = self._s_ext[i0], self._s_ext[i_end]
         s = s_start + (s_end - s_start) * self._frac
-        return window_at(t, s, interp_periodic(t, t.v_ref, s), psi, self.dt)
+        return window_at(t, s, t.at("v_ref", s), psi, self.dt)
 
 
 class Planner:
@@ -113,7 +113,7 @@ class Planner:
             tau = np.interp(s0, self._s_pts, self._t_pts) + self._offsets
             laps = np.floor(tau / T)
             s = np.interp(tau - laps * T, self._t_pts, self._s_pts) + laps * t.length
-            v_ref = interp_periodic(t, t.v_ref, s)
+            v_ref = t.at("v_ref", s)
         else:
             s, v_ref = self._retimed(s0, v)
         return window_at(t, s, v_ref, psi, self.dt)
@@ -130,7 +130,7 @@ class Planner:
         v_first = np.sqrt(v0 * v0 + 2.0 * np.maximum(self.a_max(np.asarray(v0)), 0.0) * d)
         a = np.maximum(self.a_max(v_first), 0.0)
         v2 = v0 * v0 + 2.0 * np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(d))])
-        v_plan = np.minimum(interp_periodic(self.track, self.track.v_ref, s_grid), np.sqrt(v2))
+        v_plan = np.minimum(self.track.at("v_ref", s_grid), np.sqrt(v2))
         t_grid = np.concatenate([[0.0], np.cumsum(2.0 * np.diff(d) / (v_plan[1:] + v_plan[:-1]))])
         s = np.interp(self._offsets, t_grid, s_grid)
         return s, np.interp(s, s_grid, v_plan)

@@ -34,6 +34,7 @@ class Track:
     kappa: np.ndarray = field(init=False)
     a_ref: np.ndarray = field(init=False)
     yaw_per_lap: float = field(init=False)
+    _closed: dict = field(init=False, default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for k in ("x", "y", "v_ref", "w_left", "w_right"):
@@ -55,6 +56,21 @@ class Track:
         dyaw = np.diff(np.concatenate([self.yaw, [self.yaw[0] + self.yaw_per_lap]]))
         self.kappa = 0.5 * (dyaw + np.roll(dyaw, 1)) / (0.5 * (self.ds + np.roll(self.ds, 1)))
         self.a_ref = (np.roll(self.v_ref, -1) ** 2 - self.v_ref**2) / (2.0 * self.ds)
+
+    def at(self, name: str, s_query: np.ndarray | float) -> np.ndarray:
+        """Linear interpolation of the per-point field ``name`` (``x``, ``yaw``, ``v_ref``, ...) at arc lengths
+        ``s_query`` (m, any real: it wraps per lap). The unwrapped ``yaw`` gains ``yaw_per_lap`` per lap, so
+        it stays continuous across the start line."""
+        closed = self._closed.get(name)
+        if closed is None:
+            values = getattr(self, name)
+            offset = self.yaw_per_lap if name == "yaw" else 0.0
+            closed = self._closed[name] = (np.append(self.s, self.length), np.append(values, values[0] + offset), offset)
+        xp, fp, offset = closed
+        L = self.length
+        laps = np.floor(np.asarray(s_query, dtype=float) / L)
+        out = np.interp(s_query - laps * L, xp, fp)
+        return out + laps * offset if offset else out
 
     @property
     def length(self) -> float:
@@ -126,18 +142,3 @@ def validate_arrays(name: str, **arrays: np.ndarray) -> None:
     for k in ("w_left", "w_right"):
         if k in arrays and np.any(arrays[k] < 0):
             raise UserError(f"track '{name}': negative width in '{k}'")
-
-
-def interp_periodic(track: Track, values: np.ndarray, s_query: np.ndarray, lap_offset: float = 0.0) -> np.ndarray:
-    """Linear interpolation of per-point ``values`` at arc lengths ``s_query`` (any real, wraps per lap).
-
-    ``lap_offset`` is what ``values`` gains per lap (``track.yaw_per_lap`` for the unwrapped yaw), so the
-    result stays continuous across the start line.
-    """
-    L = track.length
-    s_query = np.asarray(s_query, dtype=float)
-    laps = np.floor(s_query / L)
-    s_local = s_query - laps * L
-    xp = np.concatenate([track.s, [L]])
-    fp = np.concatenate([values, [values[0] + lap_offset]])
-    return np.interp(s_local, xp, fp) + laps * lap_offset

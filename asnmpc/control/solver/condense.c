@@ -1,0 +1,94 @@
+/* The block recursion of the condensed (S)NMPC: sensitivities of the samples and of the expected state
+ * to the stacked controls, the gradient of the robustified constraint and the Gauss-Newton Jacobian.
+ * See condense.py for the layout of every array; the inner loops run over contiguous columns. */
+
+#include <string.h>
+
+#define NX 8
+#define NU 2
+
+/* out[r][0:c] = sum_a A[r, a] in[a][0:c] for an 8 x 8 column-major A; rows of in/out are `stride` apart. */
+static void chain(const double *restrict A, const double *restrict in, double *restrict out, int c, int stride) {
+    for (int r = 0; r < NX; ++r) {
+        double *restrict o = out + r * stride;
+        memset(o, 0, sizeof(double) * c);
+        for (int a = 0; a < NX; ++a) {
+            const double w = A[a * NX + r];
+            const double *restrict x = in + a * stride;
+            for (int col = 0; col < c; ++col) o[col] += w * x[col];
+        }
+    }
+}
+
+/* the new control's columns c, c+1 of out: an 8 x 2 column-major B */
+static void place(const double *B, double *out, int c, int stride) {
+    for (int r = 0; r < NX; ++r) {
+        out[r * stride + c] = B[r];
+        out[r * stride + c + 1] = B[NX + r];
+    }
+}
+
+/* row[0:c] = sum_r w[r] M[r][0:c] */
+static void weigh(const double *restrict w, const double *restrict M, double *restrict row, int c, int stride, int accumulate) {
+    if (!accumulate) memset(row, 0, sizeof(double) * c);
+    for (int r = 0; r < NX; ++r) {
+        const double wr = w[r];
+        if (wr == 0.0) continue;
+        const double *restrict x = M + r * stride;
+        for (int col = 0; col < c; ++col) row[col] += wr * x[col];
+    }
+}
+
+void asnmpc_condense(int N, int ns, int nu, const double *As, const double *Bs, const double *Az, const double *Bz,
+                     const double *a0, const double *W, const double *dhz, const double *vcoef, const double *sqrt_wy, const double *sqrt_mu,
+                     double *S, double *dZ, double *dg, double *J) {
+    const int nv = NU * N, block = NX * nv;
+    double *cur = S, *nxt = S + ns * block;
+    for (int k = 0; k < N; ++k) {
+        const int c = NU * k, j = k + 1;
+        double *z_next = dZ + j * block;
+        double *g_row = dg + k * nv;
+        if (k < nu) {
+            for (int i = 0; i < ns; ++i) {
+                chain(As + (k * ns + i) * NX * NX, cur + i * block, nxt + i * block, c, nv);
+                place(Bs + (k * ns + i) * NX * NU, nxt + i * block, c, nv);
+            }
+            for (int r = 0; r < NX; ++r) {
+                double *restrict o = z_next + r * nv;
+                memset(o, 0, sizeof(double) * (c + NU));
+                for (int i = 0; i < ns; ++i) {
+                    const double w = a0[i], *restrict x = nxt + i * block + r * nv;
+                    for (int col = 0; col < c + NU; ++col) o[col] += w * x[col];
+                }
+            }
+            if (j < nu) {
+                memset(g_row, 0, sizeof(double) * (c + NU));
+                for (int i = 0; i < ns; ++i) weigh(W + (k * ns + i) * NX, nxt + i * block, g_row, c + NU, nv, 1);
+            } else {
+                weigh(dhz + k * NX, z_next, g_row, c + NU, nv, 0);
+            }
+            double *t = cur;
+            cur = nxt;
+            nxt = t;
+        } else {
+            chain(Az + k * NX * NX, dZ + k * block, z_next, c, nv);
+            place(Bz + k * NX * NU, z_next, c, nv);
+            weigh(dhz + k * NX, z_next, g_row, c + NU, nv, 0);
+        }
+        /* Gauss-Newton rows of node j: x, y, psi and v = |(v_lon, v_lat)|, weighted, and the heading
+         * curvature row sqrt(mu_j) d psi_j / dU (mu_0 weighs node 0, whose heading U does not move) */
+        double *Jr = J + k * 5 * nv;
+        for (int r = 0; r < 3; ++r) {
+            const double w = sqrt_wy[k * 4 + r], *x = z_next + r * nv;
+            for (int col = 0; col < c + NU; ++col) Jr[r * nv + col] = w * x[col];
+        }
+        const double w0 = sqrt_wy[k * 4 + 3] * vcoef[k * 2], w1 = sqrt_wy[k * 4 + 3] * vcoef[k * 2 + 1];
+        const double *x3 = z_next + 3 * nv, *x4 = z_next + 4 * nv;
+        for (int col = 0; col < c + NU; ++col) Jr[3 * nv + col] = w0 * x3[col] + w1 * x4[col];
+        if (j < N) {
+            const double m = sqrt_mu[j], *x2 = z_next + 2 * nv;
+            double *Jm = J + (j - 1) * 5 * nv + 4 * nv;
+            for (int col = 0; col < c + NU; ++col) Jm[col] = m * x2[col];
+        }
+    }
+}
