@@ -229,7 +229,8 @@ def train(
     adapt: Optional[str] = typer.Option(None, help="What the agent adapts: both, kappa, uph."),
     track: Optional[str] = typer.Option(None, help="Training track (default: monteblanco)."),
     steps: Optional[int] = typer.Option(None, help="Total environment steps (ppo.total_steps)."),
-    n_envs: int = typer.Option(os.cpu_count() or 1, help="Parallel environments (SubprocVecEnv), one solver thread each."),
+    n_envs: Optional[int] = typer.Option(None, help="Parallel environments (SubprocVecEnv), one solver thread each "
+                                         "(default: one per core; a resumed run keeps its own unless given)."),
     seed: Optional[int] = typer.Option(None, help="Training seed."),
     resume: Optional[Path] = typer.Option(None, help="Continue this training run folder from its last checkpoint."),
     overrides: Optional[list[str]] = OverridesArg,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -36,7 +37,7 @@ def whole_rollouts(total_steps: int, n_steps: int, n_envs: int) -> int:
     return -(-total_steps // rollout) * rollout
 
 
-def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume: Path | None = None, show: bool = True,
+def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None, resume: Path | None = None, show: bool = True,
                  total_steps: int | None = None, say=print) -> Path:
     """Train in a new folder, or continue the one given by ``resume`` with its own config.
 
@@ -51,10 +52,13 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume
         if total_steps is not None:
             cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, total_steps=total_steps))
         folder = resume
-        n_envs = json.loads((folder / "train.json").read_text())["n_envs"]
-    else:
-        if n_envs < 1:
-            raise UserError(f"--n-envs: expected >= 1, got {n_envs}")
+        before = json.loads((folder / "train.json").read_text())["n_envs"]
+        n_envs = before if n_envs is None else n_envs
+    elif n_envs is None:
+        n_envs = os.cpu_count() or 1
+    if n_envs < 1:
+        raise UserError(f"--n-envs: expected >= 1, got {n_envs}")
+    if resume is None:
         probe = build_env(cfg)  # fail on bad input before a folder exists; also gives the layout
         folder = None
     p = cfg.ppo
@@ -63,6 +67,9 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int, resume
             raise UserError(f"ppo.{key}: expected >= 1, got {getattr(p, key)}")
     if p.eval_every < 0:
         raise UserError(f"ppo.eval_every: expected >= 0 (0: no evaluation), got {p.eval_every}")
+    if resume is not None and n_envs != before:
+        say(f"continuing with {n_envs} worker(s) instead of {before}: from here on the training differs from an uninterrupted one")
+        write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
     target = whole_rollouts(p.total_steps, p.n_steps, n_envs)
     if target != p.total_steps:
         say(f"training {target} steps: {p.total_steps} rounded up to whole rollouts of {p.n_steps} steps x {n_envs} worker(s)")
