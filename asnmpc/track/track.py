@@ -34,6 +34,7 @@ class Track:
     kappa: np.ndarray = field(init=False)
     a_ref: np.ndarray = field(init=False)
     yaw_per_lap: float = field(init=False)
+    _length: float = field(init=False, repr=False, compare=False)
     _closed: dict = field(init=False, default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -48,6 +49,7 @@ class Track:
         if np.any(self.ds < 1e-6):
             raise UserError(f"track '{self.name}': repeated consecutive points (zero-length segment)")
         self.s = np.concatenate([[0.0], np.cumsum(self.ds[:-1])])
+        self._length = float(self.ds.sum())
         seg_yaw = np.unwrap(np.arctan2(dy, dx))
         self.yaw_per_lap = _turn(seg_yaw)
         # Point yaw: mean of the headings of the segments before and after the point.
@@ -75,7 +77,7 @@ class Track:
     @property
     def length(self) -> float:
         """Lap length in m."""
-        return float(self.ds.sum())
+        return self._length
 
     @property
     def arrival_time(self) -> np.ndarray:
