@@ -1,23 +1,20 @@
-"""The condensed (S)NMPC problem of one RTI step as two generated casadi functions.
+"""The nonlinear part of one RTI step of the (S)NMPC as two generated casadi functions.
 
-``linearization_function``: (x0, sigma, U, n_u, kappa, ref) -> the Gauss-Newton QP data
-    H (2N, 2N), f (2N), G (N, 2N) and g (N) of the robustified constraint, C (N, 2N) and delta (N) of the
-    steering bound, var_h (N), Z (8, N+1) the expected states, and the merit of U.
+``linearization_function``: (x0, sigma, U, n_u, kappa, ref) -> the trajectories' step Jacobians, the
+    expected states Z, the robustified constraint g with the weights of its gradient, the weighted
+    residuals and what the Gauss-Newton rows need; ``condense`` chains the Jacobians into the condensed
+    sensitivities and ``rti`` forms the QP.
 ``merit_function``: (x0, sigma, U, n_u, kappa, ref) -> (merit, g, var_h, Z, Xs), the value-only rollout
     of the line search.
 
 ``ref`` (4, N+1) holds x, y, yaw and v of the reference window (node 0 first); ``U`` (2, N) the controls,
 column k = u_k, so its column-major data is the stacked vector [u_0; u_1; ...] of the QP.
 
-Sensitivities come from the step Jacobians of the trajectory function chained by a block recursion:
-node k+1 depends on the first 2(k+1) controls only, so S_{k+1} = [A_k S_k, B_k] costs 8 x 8 x 2k per
-sample and node. The recursion runs on the PCE samples while k < n_u and on the expected state after
-that; a ``Function.conditional`` per node picks the branch at run time, so n_u costs nothing to change
-and nothing past the UPH is computed for the samples. The robustified constraint on nodes 1..n_u-1 is
-E[h] + kappa (sd[h] - sqrt(eps)) from the PCE of h over the samples (E[h] = c_0, Var[h] = sum_{l>=1}
-c_l^2 with c = A h); its gradient is sum_i beta_i dh/dx(x_i) S_i with beta_i = A_0i + (kappa / sd)
-sum_{l>=1} c_l A_li. From n_u on it is the nominal h(E[x]); the sqrt(eps) offset makes sigma = 0 give
-the NMPC exactly. The Gauss-Newton Hessian J'J uses the structural zeros of J (lower block triangular).
+The robustified constraint on nodes 1..n_u-1 is E[h] + kappa (sd[h] - sqrt(eps)) from the PCE of h
+over the samples (E[h] = c_0, Var[h] = sum_{l>=1} c_l^2 with c = A h); its gradient is
+sum_i beta_i dh/dx(x_i) S_i with beta_i = A_0i + (kappa / sd) sum_{l>=1} c_l A_li, so the function
+returns W_ji = beta_i dh/dx(x_i) and ``condense`` takes the sum. From n_u on it is the nominal h(E[x]);
+the sqrt(eps) offset makes sigma = 0 give the NMPC exactly.
 """
 
 from __future__ import annotations
@@ -65,6 +62,18 @@ def h_function(vehicle: VehicleParams, brake_at_high_limit: bool) -> ca.Function
     return ca.Function("h", [x], [h, dh], _OPTS)
 
 
+def sqrt_output_weights(s: MpcSettings) -> np.ndarray:
+    """Square roots (N, 4) of the weights of x, y, psi and v on nodes 1..N, the terminal node's scaled."""
+    w = np.tile(s.weight_scale * np.asarray(s.w_y), (s.N, 1))
+    w[-1] *= s.terminal_factor
+    return np.sqrt(w)
+
+
+def input_weights(s: MpcSettings) -> np.ndarray:
+    """Weights (2N) of the stacked controls [u_0; u_1; ...]: jerk and steering rate at every node."""
+    return np.tile(s.weight_scale * np.asarray(s.w_u), s.N)
+
+
 class _Problem:
     """Symbols and weights shared by the two functions."""
 
@@ -75,10 +84,8 @@ class _Problem:
         self.x0, self.sigma = ca.MX.sym("x0", NX), ca.MX.sym("sigma", 3)
         self.U, self.n_u, self.kappa = ca.MX.sym("U", NU, s.N), ca.MX.sym("n_u"), ca.MX.sym("kappa")
         self.ref = ca.MX.sym("ref", 4, s.N + 1)
-        w = np.tile(s.weight_scale * np.asarray(s.w_y), (s.N, 1))
-        w[-1] *= s.terminal_factor
-        self.sqrt_wy = np.sqrt(w)  # (N, 4): nodes 1..N
-        self.w_u = np.tile(s.weight_scale * np.asarray(s.w_u), s.N)
+        self.sqrt_wy = sqrt_output_weights(s)
+        self.w_u = input_weights(s)
         self.inputs = [self.x0, self.sigma, self.U, self.n_u, self.kappa, self.ref]
         self.names = ["x0", "sigma", "U", "n_u", "kappa", "ref"]
 
@@ -103,14 +110,14 @@ class _Problem:
         u = ca.vec(self.U)
         return 0.5 * (ca.sumsqr(ca.vertcat(*res)) + ca.dot(self.w_u * u, u)) + s.slack_l1 * ca.sum1(viol) + 0.5 * s.slack_l2 * ca.sumsqr(viol)
 
-    def moments(self, X: ca.MX, kappa: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, ca.MX]:
+    def moments(self, X: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, ca.MX]:
         """(g, Var[h], dh (8, n_s), c (L,), sd) of one node's samples X (8, n_s): the robustified h from the
         PCE of h over the samples."""
         h, dh = self.h.map(self.n_s)(X)  # (1, n_s), (8, n_s)
         c = ca.mtimes(ca.DM(self.pce.A), h.T)
         var = ca.sumsqr(c[1:])
         sd = ca.sqrt(var + self.s.var_eps)
-        return c[0] + kappa * (sd - np.sqrt(self.s.var_eps)), var, dh, c, sd
+        return c[0] + self.kappa * (sd - np.sqrt(self.s.var_eps)), var, dh, c, sd
 
     def first_node_mask(self) -> np.ndarray:
         """1 for the nodes 1..N that carry the acceleration constraint (from ``h_first_node``)."""
@@ -126,9 +133,9 @@ def linearization_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | No
     the expected state) and ``Z``; ``g`` (N) and ``var_h`` (N) of the robustified constraint with the
     weights of its gradient, ``W`` (8 n_s, N) = beta_i dh/dx(x_i) per sample on nodes j < n_u and
     ``dhz`` (8, N) = dh/dx(E[x_j]) on the others (zero on nodes before ``h_first_node``); the weighted
-    residuals ``res`` (4, N) with ``vcoef`` (2, N) = (v_lon, v_lat) / v, the derivative of v; ``mu`` (N),
-    ``sqrt_mu`` (N), the square roots of the weights of the heading-curvature term, and the ``merit`` of U.
-    ``res`` has a fifth row of zeros, the residual of the curvature rows of J (``condense``).
+    residuals ``res`` (5, N) of x, y, psi, v and a row of zeros (the residual of J's curvature rows, see
+    ``condense``) with ``vcoef`` (2, N) = (v_lon, v_lat) / v, the derivative of v; ``sqrt_mu`` (N), the
+    square roots of the weights of the heading-curvature term; and the ``merit`` of U.
     """
     P = _Problem(vehicle, s, pce)
     N, n_s = P.N, P.n_s
@@ -144,7 +151,7 @@ def linearization_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | No
     for j in range(1, N + 1):
         h_n, dh_n = P.h(Z[:, j])
         if n_s:
-            gs, var, dh, c, sd = P.moments(Xs[:, n_s * j : n_s * (j + 1)], P.kappa)
+            gs, var, dh, c, sd = P.moments(Xs[:, n_s * j : n_s * (j + 1)])
             beta = ca.DM(P.pce.A[0]).T + (P.kappa / sd) * ca.mtimes(c[1:].T, ca.DM(P.pce.A[1:]))  # (1, n_s)
             on = j < P.n_u
             h_n, var = ca.if_else(on, gs, h_n), ca.if_else(on, var, 0.0)
@@ -161,13 +168,14 @@ def linearization_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | No
     # The dominant neglected GN term: positions turn with the heading, p'' = -R(psi) v (dpsi)^2, weighted
     # by the residuals downstream. Only its convex part is kept: mu_j >= 0 weighs (d psi_j / dU)^2, j = 0..N-1,
     # a term of H = J'J through the rows sqrt(mu_j) d psi_j / dU of J.
-    mu, downstream = [None] * N, ca.MX.zeros(2)
+    sqrt_mu, downstream = [None] * N, ca.MX.zeros(2)
     for j in range(N - 1, -1, -1):
         downstream = downstream + res[j][0:2] * P.sqrt_wy[j, 0:2]  # W (p - p_ref) of nodes j+1..N
-        mu[j] = ca.sqrt(ca.fmax(-ca.dot(downstream, Z[0:2, j + 1] - Z[0:2, j]), 0.0)) if s.heading_curvature else ca.MX(0)
+        sqrt_mu[j] = ca.sqrt(ca.fmax(-ca.dot(downstream, Z[0:2, j + 1] - Z[0:2, j]), 0.0)) if s.heading_curvature else ca.MX(0)
+    res_rows = ca.vertcat(ca.horzcat(*res), ca.MX.zeros(1, N))
     outputs = [*(ca.densify(m) for m in jac), ca.densify(Z), ca.densify(g), ca.densify(ca.vertcat(*var_h)),
-               ca.densify(ca.horzcat(*W)) if n_s else ca.MX(0, N), ca.densify(ca.horzcat(*dhz)), ca.densify(ca.vertcat(ca.horzcat(*res), ca.MX.zeros(1, N))),
-               ca.densify(vcoef), ca.densify(ca.vertcat(*mu)), P.merit(res, g)]
+               ca.densify(ca.horzcat(*W)) if n_s else ca.MX(0, N), ca.densify(ca.horzcat(*dhz)), ca.densify(res_rows),
+               ca.densify(vcoef), ca.densify(ca.vertcat(*sqrt_mu)), P.merit(res, g)]
     names = (["As", "Bs"] if n_s else []) + ["Az", "Bz", "Z", "g", "var_h", "W", "dhz", "res", "vcoef", "sqrt_mu", "merit"]
     return ca.Function(name, P.inputs, outputs, P.names, names)
 
@@ -184,7 +192,7 @@ def merit_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | None, name
     for j in range(1, N + 1):
         h_n, _ = P.h(Z[:, j])
         if n_s:
-            gs, var, *_ = P.moments(Xs[:, n_s * j : n_s * (j + 1)], P.kappa)
+            gs, var, *_ = P.moments(Xs[:, n_s * j : n_s * (j + 1)])
             h_n, var = ca.if_else(j < P.n_u, gs, h_n), ca.if_else(j < P.n_u, var, 0.0)
         else:
             var = ca.MX(0)

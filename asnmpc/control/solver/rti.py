@@ -24,7 +24,7 @@ from asnmpc.control.pce import Pce
 from asnmpc.control.settings import MpcSettings
 from asnmpc.control.solver.codegen import compiled
 from asnmpc.control.solver.condense import Condenser
-from asnmpc.control.solver.condensed import linearization_function, merit_function
+from asnmpc.control.solver.condensed import input_weights, linearization_function, merit_function, sqrt_output_weights
 from asnmpc.control.solver.qp import SoftQp
 from asnmpc.fastcall import FastCall
 from asnmpc.vehicle.model import NU, NX
@@ -86,25 +86,18 @@ class StructuredRti:
         val = dict(zip(Fv.name_out(), self._fv.res))
         self._val = (val["merit"], val["g"], val["var_h"], val["Z"].reshape(N + 1, NX), val["Xs"].reshape(N + 1, n_s, NX))
         self._Xs = self._val[4]
-        self.condense = Condenser(N, n_s, self.pce.A[0] if stochastic else None, self._sqrt_wy(), out.get("As"), out.get("Bs"),
+        self.condense = Condenser(N, n_s, self.pce.A[0] if stochastic else None, sqrt_output_weights(s), out.get("As"), out.get("Bs"),
                                   out["Az"], out["Bz"], out["W"], out["dhz"], out["vcoef"], out["sqrt_mu"], cache_dir, s.cflags, s.compile)
         self.build["load_s"] = time.perf_counter() - t0
         self.build["condense"] = self.condense.mode
         nv = NU * N
-        self._wu = np.tile(s.weight_scale * np.asarray(s.w_u), N)  # U stacked node by node: [u_0; u_1; ...]
+        self._wu = input_weights(s)
         self._u_lb = np.tile([vehicle.jerk_min, -vehicle.omega_max], N)
         self._u_ub = np.tile([vehicle.jerk_max, vehicle.omega_max], N)
         self._diag = np.arange(nv)
         self._H = np.zeros((nv, nv))
         self._f = np.zeros(nv)
         self.qp = SoftQp(nv, N, N, s.slack_l1, s.slack_l2, s.qp_iter_limit, s.qp_time_limit_s)
-
-    def _sqrt_wy(self) -> np.ndarray:
-        """Square roots of the output weights (N, 4) of nodes 1..N, the terminal node scaled."""
-        s = self.s
-        w = np.tile(s.weight_scale * np.asarray(s.w_y), (s.N, 1))
-        w[-1] *= s.terminal_factor
-        return np.sqrt(w)
 
     # ----------------------------------------------------------------- evaluation
     def _call(self, fn: FastCall, x0: np.ndarray, U_flat: np.ndarray, kappa: float, n_u: int, sigma: np.ndarray,
