@@ -60,3 +60,30 @@ def test_interpreted_gives_the_same_controls(tmp_path):
         b = interpreted.step(x0, *ref, U, 0.42, 8, np.array([0.8, 0.35, 0.035]))
         assert np.allclose(a.U, b.U, atol=1e-10, rtol=0)
         U = a.U
+
+
+def test_compiled_recursion_matches_numpy(tmp_path):
+    """condense.c against its numpy fallback on random step Jacobians and weights, for every kind of UPH
+    (none, one node, inside the horizon, the whole horizon), columns past each node's controls zero."""
+    from asnmpc.control.solver.condense import Condenser
+
+    N, n_s, nv = 12, 10, 24
+    rng = np.random.default_rng(0)
+    data = {k: rng.normal(size=n) for k, n in (("As", 64 * n_s * N), ("Bs", 16 * n_s * N), ("Az", 64 * N), ("Bz", 16 * N),
+                                               ("W", 8 * n_s * N), ("dhz", 8 * N), ("vcoef", 2 * N), ("sqrt_mu", N))}
+    data["As"] *= 0.3  # keep the chained products of order one
+    data["Az"] *= 0.3
+    a0, sqrt_wy = rng.normal(size=n_s), rng.uniform(0.1, 1.0, size=(N, 4))
+    args = (data["As"], data["Bs"], data["Az"], data["Bz"], data["W"], data["dhz"], data["vcoef"], data["sqrt_mu"])
+    c = Condenser(N, n_s, a0, sqrt_wy, *args, tmp_path, ["-O3"])
+    p = Condenser(N, n_s, a0, sqrt_wy, *args, tmp_path, ["-O3"], enabled=False)
+    assert (c.mode, p.mode) == ("compiled", "interpreted")
+    for n_u in (0, 1, 5, N):
+        c(n_u)
+        p(n_u)
+        for name in ("dZ", "dg", "J"):
+            a, b = getattr(c, name), getattr(p, name)
+            assert np.allclose(a, b, rtol=1e-12, atol=1e-12), (n_u, name)
+        for k in range(N + 1):
+            assert not c.dZ[k, :, 2 * k :].any()
+        assert np.abs(c.dZ).max() > 0.1
