@@ -175,8 +175,13 @@ class ClosedLoop:
         k = self.k
         self.x_meas = self.x + (self.noise.noise(k) if self.noise is not None and k < self.noise.n_steps else 0.0)
         self.x_est = self.estimator.update(self.x_meas)
-        src = self.x if self.cfg.reference_from == "true" else self.x_est
-        self.ref = self.planner.window(src[0], src[1], self.x_est[2], float(np.hypot(self.x_est[3], self.x_est[4])))
+        # The truth's projection serves the log of step k and, when the window starts there, the planner.
+        self._proj = self.truth_projector.project(self.x[0], self.x[1])
+        v = float(np.hypot(self.x_est[3], self.x_est[4]))
+        if self.cfg.reference_from == "true":
+            self.ref = self.planner.window(self.x[0], self.x[1], self.x_est[2], v, s=self._proj.s)
+        else:
+            self.ref = self.planner.window(self.x_est[0], self.x_est[1], self.x_est[2], v)
 
     @property
     def done(self) -> bool:
@@ -199,7 +204,7 @@ class ClosedLoop:
             u, info = self.controller.step(x_est, ref)
             x_plant, u_plant = self.actuation.apply(x, u, x_est)
             # Log the state at t with the input applied from t.
-            proj = self.truth_projector.project(x[0], x[1])
+            proj = self._proj
             v_ref_true = float(track.at("v_ref", proj.s))
             cols = self._cols
             cols["t"][k] = t
