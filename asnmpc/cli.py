@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -245,7 +244,10 @@ def train(
     cfg, node, ov = _compose({"track": track, "adapt": adapt}, rl_overrides([*extra, *(overrides or [])]))
     check_effective(cfg, list(overrides or []), "train")
     folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print)
-    console.print(f"policy: {folder / 'policy.zip'} (best: {folder / 'best.zip'}); run folder: {folder}")
+    from asnmpc.experiments.agents import AGENT_MARK
+
+    best, final = ("policy.zip", "final.zip") if (folder / AGENT_MARK).is_file() else ("best.zip", "policy.zip")
+    console.print(f"policy: {folder / final} (best: {folder / best}); run folder: {folder}")
 
 
 @app.command()

@@ -67,7 +67,7 @@ def test_compiled_recursion_matches_numpy(tmp_path):
     (none, one node, inside the horizon, the whole horizon), columns past each node's controls zero."""
     from asnmpc.control.solver.condense import Condenser
 
-    N, n_s, nv = 12, 10, 24
+    N, n_s = 12, 10
     rng = np.random.default_rng(0)
     data = {k: rng.normal(size=n) for k, n in (("As", 64 * n_s * N), ("Bs", 16 * n_s * N), ("Az", 64 * N), ("Bz", 16 * N),
                                                ("W", 8 * n_s * N), ("dhz", 8 * N), ("vcoef", 2 * N), ("sqrt_mu", N))}

@@ -261,6 +261,9 @@ def test_a_shipped_agent_folder_resumes_training(tmp_path):
     agent = ship(run, "tiny", tmp_path / "agents")
     assert (agent / "policy.zip").read_bytes() == (run / "best.zip").read_bytes()
     assert (agent / "checkpoints" / "last.zip").is_file() and (agent / "layout.json").is_file()
+    shipped = (agent / "policy.zip").read_bytes()
     r = _train(tmp_path, "--resume", str(agent), "--steps", "24")
     assert r.returncode == 0, r.stderr
     assert json.loads((agent / "checkpoints" / "state.json").read_text())["num_timesteps"] == 24
+    # No evaluation between 16 and 24 steps found a better policy: the shipped one stays, the final is beside it.
+    assert (agent / "policy.zip").read_bytes() == shipped and (agent / "final.zip").is_file() and not (agent / "best.zip").exists()

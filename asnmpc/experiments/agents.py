@@ -3,14 +3,17 @@ record, copied into ``asnmpc/agents/<name>/``, where ``eval`` finds it and ``tra
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
+from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.rl.policy import LAYOUT
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present.
+AGENT_MARK = "agent.json"  # in a shipped agent's folder: its policy.zip is the best evaluation's, not the final
 RECORD = ("config.yaml", "overrides.yaml", "meta.json", "train.json", LAYOUT, "eval.csv", "eval.json", "monitor.monitor.csv",
           "learning_curve.png", "checkpoints/last.zip", "checkpoints/state.json")
 
@@ -19,7 +22,8 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR) -> Path:
     """Copy the training run ``run`` into ``agents_dir/name`` (replacing what was there); returns the folder.
 
     ``policy.zip`` is the run's ``best.zip`` (the multi-seed evaluation's choice) when it has one. The
-    checkpoint and ``config.yaml`` make the folder a training run itself: ``train --resume`` continues it.
+    checkpoint and ``config.yaml`` make the folder a training run itself: ``train --resume`` continues it,
+    keeping ``policy.zip`` the best evaluation's policy and writing the final one as ``final.zip`` (``AGENT_MARK``).
     """
     run = Path(run)
     for need in ("config.yaml", "train.json", LAYOUT, "checkpoints/last.zip"):
@@ -40,6 +44,7 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR) -> Path:
             shutil.copy2(run / rel, tmp / rel)
     for old in (run / "logs").glob("progress*.csv"):
         shutil.copy2(old, tmp / old.name)
+    write_text_atomic(tmp / AGENT_MARK, json.dumps({"shipped_from": str(run), "policy": policy.name}))
     if (dest / "README.md").is_file():
         shutil.copy2(dest / "README.md", tmp / "README.md")
     shutil.rmtree(dest, ignore_errors=True)

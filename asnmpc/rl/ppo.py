@@ -139,9 +139,10 @@ class SeededEval(EvalCallback):
     the best survives a resume. One episode's return picked worse policies: max |e_lat| varies a lot by seed.
     """
 
-    def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, early_stop_penalty_m: float) -> None:
+    def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, early_stop_penalty_m: float,
+                 best_name: str = "best.zip") -> None:
         super().__init__(eval_env, n_eval_episodes=n_episodes, eval_freq=eval_freq, deterministic=True, warn=False, verbose=0)
-        self.folder, self.seed, self.penalty = folder, seed, early_stop_penalty_m
+        self.folder, self.seed, self.penalty, self.best_name = folder, seed, early_stop_penalty_m, best_name
         state = folder / "eval.json"
         self.best_score = float(json.loads(state.read_text())["best_score"]) if state.is_file() else float("inf")
         self._running: dict[int, float] = {}
@@ -178,7 +179,7 @@ class SeededEval(EvalCallback):
                 w.writerow([n, float(self.last_mean_reward), float(np.mean(e_lat)), early, score])
             if score < self.best_score:
                 self.best_score = score
-                save_model_atomic(self.model, self.folder / "best.zip")
+                save_model_atomic(self.model, self.folder / self.best_name)
                 write_text_atomic(self.folder / "eval.json", json.dumps({"best_score": score, "num_timesteps": n}))
         return keep_going
 
@@ -213,8 +214,10 @@ def _rewind_logs(folder: Path, state: dict) -> None:
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
           checkpoint_every: int, eval_every: int, make_eval_env: EnvFactory | None = None, eval_episodes: int = 1,
           eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None,
-          early_stop_penalty_m: float = 10.0, say: Callable[[str], None] = print) -> PPO:
-    """Train (or continue) PPO in ``folder``; returns the model, saved as ``policy.zip`` at the end.
+          early_stop_penalty_m: float = 10.0, say: Callable[[str], None] = print, best_name: str = "best.zip",
+          final_name: str = "policy.zip") -> PPO:
+    """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
+    evaluation's policy as ``best_name``.
 
     ``init_logits`` is added to the bias of a new policy's action head (see ``ActionCodec.logit_offsets``).
     ``checkpoint_every`` and ``eval_every`` count environment steps over all ``n_envs`` workers; an
@@ -264,7 +267,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         eval_factories = [worker(make_eval_env) for _ in range(eval_episodes)]
         # Wrapped like the training env (SB3's EvalCallback warns on a type mismatch); it logs to no file.
         eval_vec = VecMonitor(SubprocVecEnv(eval_factories, start_method="fork") if eval_episodes > 1 else DummyVecEnv(eval_factories))
-        callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, early_stop_penalty_m))
+        callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, early_stop_penalty_m, best_name))
     remaining = total_steps - model.num_timesteps
     if state is not None:
         set_rng_state(state["rng"])  # after the load, which re-seeds them
@@ -272,7 +275,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False, progress_bar=show)
         checkpoint.save()
-        save_model_atomic(model, folder / "policy.zip")
+        save_model_atomic(model, folder / final_name)
     finally:
         vec.close()
         if eval_vec is not None:
