@@ -244,9 +244,9 @@ def train(
     cfg, node, ov = _compose({"track": track, "adapt": adapt}, rl_overrides([*extra, *(overrides or [])]))
     check_effective(cfg, list(overrides or []), "train")
     folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print)
-    from asnmpc.experiments.agents import AGENT_MARK
+    from asnmpc.experiments.agents import policy_files
 
-    best, final = ("policy.zip", "final.zip") if (folder / AGENT_MARK).is_file() else ("best.zip", "policy.zip")
+    best, final = policy_files(folder)
     console.print(f"policy: {folder / final} (best: {folder / best}); run folder: {folder}")
 
 

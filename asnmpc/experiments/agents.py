@@ -18,6 +18,12 @@ RECORD = ("config.yaml", "overrides.yaml", "meta.json", "train.json", LAYOUT, "e
           "learning_curve.png", "checkpoints/last.zip", "checkpoints/state.json")
 
 
+def policy_files(folder: Path) -> tuple[str, str]:
+    """(best, final) policy file names of a training folder: ``best.zip`` and ``policy.zip`` in a run
+    folder, ``policy.zip`` (what ``eval`` loads) and ``final.zip`` in a shipped agent's folder."""
+    return ("policy.zip", "final.zip") if (Path(folder) / AGENT_MARK).is_file() else ("best.zip", "policy.zip")
+
+
 def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR) -> Path:
     """Copy the training run ``run`` into ``agents_dir/name`` (replacing what was there); returns the folder.
 

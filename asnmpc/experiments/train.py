@@ -11,7 +11,7 @@ from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
-from asnmpc.experiments.agents import AGENT_MARK
+from asnmpc.experiments.agents import policy_files
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.analysis.plots import learning_curve
@@ -86,7 +86,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show,
               init_logits=init, early_stop_penalty_m=p.eval_early_stop_penalty_m, say=say,
-              **({"best_name": "policy.zip", "final_name": "final.zip"} if (folder / AGENT_MARK).is_file() else {}))
+              **dict(zip(("best_name", "final_name"), policy_files(folder))))
     finally:
         learning_curve(folder, folder / "learning_curve.png")
     return folder

@@ -33,6 +33,7 @@ from asnmpc.threads import single_thread
 EnvFactory = Callable[[], object]
 
 
+MONITOR_HEADER_LINES = 2  # SB3's monitor CSV: a JSON comment line and the column names, then one row per episode
 RESUME_ENTRY = "asnmpc_resume.json"  # an extra member of a checkpoint zip (SB3's loader reads only its own)
 
 
@@ -122,7 +123,7 @@ class AtomicCheckpoint(BaseCallback):
 
     def save(self) -> None:
         n = int(self.model.num_timesteps)
-        rows = max(len(self.monitor.read_text().splitlines()) - 2, 0) if self.monitor.is_file() else 0
+        rows = max(len(self.monitor.read_text().splitlines()) - MONITOR_HEADER_LINES, 0) if self.monitor.is_file() else 0
         save_model_atomic(self.model, self.folder / "checkpoints" / "last.zip",
                           {"num_timesteps": n, "monitor_rows": rows, "rng": rng_state()})
         write_text_atomic(self.folder / "checkpoints" / "state.json", json.dumps({"num_timesteps": n}))
@@ -198,9 +199,9 @@ def _rewind_logs(folder: Path, state: dict) -> None:
     """Put the folder's logs back to the checkpoint ``state``: what was written after it is written again."""
     n = state["num_timesteps"]
     monitor = folder / "monitor.monitor.csv"
-    if monitor.is_file():  # a JSON comment line, the header, then one row per episode
+    if monitor.is_file():
         lines = monitor.read_text().splitlines(keepends=True)
-        write_text_atomic(monitor, "".join(lines[: 2 + state["monitor_rows"]]))
+        write_text_atomic(monitor, "".join(lines[: MONITOR_HEADER_LINES + state["monitor_rows"]]))
     _keep_rows(folder / "eval.csv", "num_timesteps", n)
     progress, before = folder / "logs" / "progress.csv", folder / "logs" / f"progress.before-{n}.csv"
     if progress.is_file():  # SB3's CSV logger truncates its file: the earlier rows move aside

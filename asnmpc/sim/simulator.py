@@ -155,7 +155,6 @@ class ClosedLoop:
         self._cols = {name: np.full(n, np.nan) for name in SERIES}
         self._extra: dict[str, np.ndarray] = {}
         self._status = np.empty(n, dtype=object)
-        self._s_prev = self.truth_projector.project(self.x[0], self.x[1]).s
         self._progress = 0.0
         self.k = 0
         self.lap_time: float | None = None
@@ -163,6 +162,7 @@ class ClosedLoop:
         if self.sigma_listener is not None:
             self.sigma_listener(self.noise.sigma_at(0) if self.noise is not None else dict.fromkeys(SIGMA_KEYS, 0.0))
         self._measure()
+        self._s_prev = self._proj.s
         return self.x.copy()
 
     def reseed(self, seed: int) -> None:
@@ -179,7 +179,7 @@ class ClosedLoop:
         self._proj = self.truth_projector.project(self.x[0], self.x[1])
         v = float(np.hypot(self.x_est[3], self.x_est[4]))
         if self.cfg.reference_from == "true":
-            self.ref = self.planner.window(self.x[0], self.x[1], self.x_est[2], v, s=self._proj.s)
+            self.ref = self.planner.window(self.x[0], self.x[1], self.x_est[2], v, s_proj=self._proj.s)
         else:
             self.ref = self.planner.window(self.x_est[0], self.x_est[1], self.x_est[2], v)
 

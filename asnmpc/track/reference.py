@@ -57,12 +57,13 @@ class ArcLengthPlanner:
     def reset(self) -> None:
         self.projector.reset()
 
-    def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None, s: float | None = None) -> ReferenceWindow:
-        """The window from the line point nearest to (x_pos, y_pos); ``v`` is not used. ``s``: the arc
+    def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None, s_proj: float | None = None) -> ReferenceWindow:
+        """The window from the line point nearest to (x_pos, y_pos); ``v`` is not used. ``s_proj``: the arc
         length (m) of the position's projection when the caller has it already."""
         t = self.track
         n = len(t.x)
-        s_proj = self.projector.project(x_pos, y_pos).s if s is None else s
+        if s_proj is None:
+            s_proj = self.projector.project(x_pos, y_pos).s
         i = int(np.searchsorted(t.s, s_proj, side="right")) - 1
         j = (i + 1) % n
         i0 = i if np.hypot(t.x[i] - x_pos, t.y[i] - y_pos) <= np.hypot(t.x[j] - x_pos, t.y[j] - y_pos) else i + 1
@@ -70,8 +71,8 @@ class ArcLengthPlanner:
         t0 = self._t_pts[i0 % n] + (i0 // n) * self._T
         i_end = int(np.searchsorted(self._t_ext, t0 + self.horizon_s, side="right"))
         s_start, s_end = self._s_ext[i0], self._s_ext[i_end]
-        s_win = s_start + (s_end - s_start) * self._frac
-        return window_at(t, s_win, t.at("v_ref", s_win), psi, self.dt)
+        s = s_start + (s_end - s_start) * self._frac
+        return window_at(t, s, t.at("v_ref", s), psi, self.dt)
 
 
 class Planner:
@@ -104,12 +105,12 @@ class Planner:
     def reset(self) -> None:
         self.projector.reset()
 
-    def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None, s: float | None = None) -> ReferenceWindow:
+    def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None, s_proj: float | None = None) -> ReferenceWindow:
         """Reference from the closest race-line point, re-timed from speed ``v`` (m/s) when the planner
-        has ``a_max``; the yaw is shifted by 2 pi k to within pi of ``psi``. ``s``: the arc length (m)
-        of the position's projection when the caller has it already."""
+        has ``a_max``; the yaw is shifted by 2 pi k to within pi of ``psi``. ``s_proj``: the arc length
+        (m) of the position's projection when the caller has it already."""
         t = self.track
-        s0 = self.projector.project(x_pos, y_pos).s if s is None else s
+        s0 = self.projector.project(x_pos, y_pos).s if s_proj is None else s_proj
         if self.a_max is None or v is None:
             T = self._t_pts[-1]
             tau = np.interp(s0, self._s_pts, self._t_pts) + self._offsets

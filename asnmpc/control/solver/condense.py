@@ -39,7 +39,6 @@ class Condenser:
         self.sqrt_wy = np.ascontiguousarray(sqrt_wy, dtype=float)
         empty = np.zeros(0)
         self._in = [As if As is not None else empty, Bs if Bs is not None else empty, Az, Bz, self.a0, W, dhz, vcoef, self.sqrt_wy, sqrt_mu]
-        self.S = np.zeros((2, max(n_s, 1), NX, nv))
         self.dZ = np.zeros((N + 1, NX, nv))
         self.dg = np.zeros((N, nv))
         self.J = np.zeros((N, 5, nv))
@@ -48,8 +47,10 @@ class Condenser:
         if lib is not None:
             self._fn = ctypes.CDLL(str(lib)).asnmpc_condense
             self._fn.restype = None
-            self._ptrs = [ctypes.c_void_p(a.ctypes.data) for a in (*self._in, self.S, self.dZ, self.dg, self.J)]
-        # numpy views of the inputs for the fallback
+            self._S = np.zeros((2, max(n_s, 1), NX, nv))  # the C recursion's work: two nodes of every sample
+            self._ptrs = [ctypes.c_void_p(a.ctypes.data) for a in (*self._in, self._S, self.dZ, self.dg, self.J)]
+            return
+        # The fallback's numpy views of the inputs, and every node's sample sensitivities.
         self._Az = Az.reshape(N, NX, NX).transpose(0, 2, 1)
         self._Bz = Bz.reshape(N, NU, NX).transpose(0, 2, 1)
         if n_s:

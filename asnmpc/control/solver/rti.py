@@ -85,7 +85,6 @@ class StructuredRti:
         self._res, self._merit = out["res"], out["merit"]
         val = dict(zip(Fv.name_out(), self._fv.res))
         self._val = (val["merit"], val["g"], val["var_h"], val["Z"].reshape(N + 1, NX), val["Xs"].reshape(N + 1, n_s, NX))
-        self._Xs = self._val[4]
         self.condense = Condenser(N, n_s, self.pce.A[0] if stochastic else None, sqrt_output_weights(s), out.get("As"), out.get("Bs"),
                                   out["Az"], out["Bz"], out["W"], out["dhz"], out["vcoef"], out["sqrt_mu"], cache_dir, s.cflags, s.compile)
         self.build["load_s"] = time.perf_counter() - t0
