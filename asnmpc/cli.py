@@ -228,10 +228,12 @@ def train(
     adapt: Optional[str] = typer.Option(None, help="What the agent adapts: both, kappa, uph."),
     track: Optional[str] = typer.Option(None, help="Training track (default: monteblanco)."),
     steps: Optional[int] = typer.Option(None, help="Total environment steps (ppo.total_steps)."),
-    n_envs: Optional[int] = typer.Option(None, help="Parallel environments (SubprocVecEnv), one solver thread each "
+    n_envs: Optional[int] = typer.Option(None, help="Parallel environments, one solver thread each "
                                          "(default: one per core; a resumed run keeps its own unless given)."),
     seed: Optional[int] = typer.Option(None, help="Training seed."),
     resume: Optional[Path] = typer.Option(None, help="Continue this training run folder from its last checkpoint."),
+    executor: str = typer.Option("local", help="Where the environment workers run: local (forked processes) or ray (Ray actors)."),
+    address: Optional[str] = typer.Option(None, help="Ray cluster address with --executor ray (default: start a local Ray)."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """Train the look-ahead PPO agent that adapts kappa and T_u (default: SNMPC, paper noise, monteblanco)."""
@@ -243,7 +245,7 @@ def train(
     extra += [f"ppo.total_steps={steps}"] if steps is not None else []
     cfg, node, ov = _compose({"track": track, "adapt": adapt}, rl_overrides([*extra, *(overrides or [])]))
     check_effective(cfg, list(overrides or []), "train")
-    folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print)
+    folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print, executor=executor, address=address)
     from asnmpc.experiments.agents import policy_files
 
     best, final = policy_files(folder)
@@ -257,6 +259,8 @@ def bench(
     out: Optional[Path] = typer.Option(None, help="Also write the table to this CSV file."),
     rl: bool = typer.Option(False, "--rl", help="Instead: RL environment steps/s and MPC calls/s with 1 and 2 workers."),
     rl_steps: int = typer.Option(40, help="Environment steps per row with --rl."),
+    executor: str = typer.Option("local", help="With --rl: also time the workers on ray (Ray actors), beside the local ones."),
+    address: Optional[str] = typer.Option(None, help="Ray cluster address with --executor ray (default: start a local Ray)."),
     quality: bool = typer.Option(False, "--quality", help="Instead: the SNMPC's tracking on the real TUM Monteblanco line against the targets."),
     line_dir: Path = typer.Option(Path("../shared/tracks/tum-control"), help="Folder with the TUM-CONTROL files for --quality."),
     overrides: Optional[list[str]] = OverridesArg,
@@ -268,16 +272,21 @@ def bench(
     from rich.progress import Progress
 
     from asnmpc.atomic import write_atomic
-    from asnmpc.experiments.bench import default_rows, run_bench, run_rl_bench
+    from asnmpc.experiments.bench import default_rows, rl_plan, run_bench, run_rl_bench
     from asnmpc.experiments.build import runs_root
     from asnmpc.experiments.config import override_keys, to_yaml
     from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
+    from asnmpc.rl.ppo import TRAIN_EXECUTORS
 
     if calls < 1 or warmup < 0:
         raise UserError("--calls must be >= 1 and --warmup >= 0")
     if quality:
         _bench_quality(line_dir, out, overrides or [])
         return
+    if executor not in TRAIN_EXECUTORS:
+        raise UserError(f"--executor {executor}: expected one of {', '.join(TRAIN_EXECUTORS)}")
+    if executor != "local" and not rl:
+        raise UserError(f"--executor {executor}: only the --rl rows run on an executor")
     fixed = override_keys(list(overrides or [])) & {"controller.mpc.kappa", "controller.mpc.n_u", "controller.name"}
     if fixed and not rl:
         raise UserError(f"{sorted(fixed)[0]}: cannot take effect on bench: its rows fix the controller, n_u and kappa")
@@ -285,9 +294,9 @@ def bench(
     with run_folder(runs_root(cfg), "bench", cfg.track.name, cfg.tag) as rf:
         write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": cfg.seed}, _sys.argv))
         with Progress(console=console, transient=True) as bar:
-            task = bar.add_task("bench rows", total=2 if rl else len(default_rows()))
+            task = bar.add_task("bench rows", total=len(rl_plan(executor)) if rl else len(default_rows()))
             if rl:
-                table = run_rl_bench(cfg, rl_steps, on_row=lambda r: bar.advance(task))
+                table = run_rl_bench(cfg, rl_steps, executor, address, on_row=lambda r: bar.advance(task))
             else:
                 table = run_bench(cfg, calls, warmup, on_row=lambda r: bar.advance(task))
         name = "bench_rl.csv" if rl else "bench.csv"

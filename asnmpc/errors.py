@@ -3,3 +3,8 @@
 
 class UserError(Exception):
     """Bad input from the user (a file, a config value, a name): message names the thing and what was expected."""
+
+
+class WorkerLost(UserError):
+    """An environment worker died (its process killed, its node lost): the training stops with one line that
+    says where it can be resumed from."""

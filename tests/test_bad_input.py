@@ -84,6 +84,9 @@ CASES = [
     (["bench", "--calls", "0"], "--calls"),
     (["train", "--n-envs", "0"], "--n-envs"),
     (["train", "ppo.n_steps=0"], "ppo.n_steps"),
+    (["train", "--executor", "slurm"], "--executor slurm"),
+    (["train", "--executor", "ray", "--n-envs", "512"], "Ray"),  # more workers than CPUs, or no Ray installed
+    (["bench", "--executor", "ray"], "only the --rl rows"),
     (["ablate", "--study", "everything"], "--study"),
     (["eval", "--executor", "dask", "--track", "oval", "--controller", "nmpc", "--seeds", "1", "sim.duration_s=0.1"], "executor"),
     (["eval", "--controller", "pid"], "unknown controller 'pid'"),

@@ -73,7 +73,7 @@ def test_bench_rl_rows(tmp_path):
                 "--out", str(tmp_path / "rl.csv"), f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
     table = pd.read_csv(tmp_path / "rl.csv")
-    assert list(table["workers"]) == [1, 2]
+    assert list(table["workers"]) == [1, 2] and list(table["executor"]) == ["local", "local"] and (table["vs_local"] == 1).all()
     assert (table["env_steps_per_s"] > 0).all()
     assert np.allclose(table["mpc_calls_per_s"] / table["env_steps_per_s"], round(0.8 * 12 * 0.08 / 0.02))
 

@@ -63,20 +63,17 @@ def run_bench(cfg: AppConfig, calls: int, warmup: int, on_row=None) -> pd.DataFr
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
-RL_COLUMNS = ["workers", "env_steps", "env_steps_per_s", "mpc_calls_per_s", "wall_s"]
+RL_COLUMNS = ["executor", "workers", "env_steps", "env_steps_per_s", "vs_local", "mpc_calls_per_s", "wall_s"]
 
 
-def rl_row(cfg: AppConfig, workers: int, steps: int) -> dict:
-    """Environment steps per second with ``workers`` parallel environments and random actions."""
+def rl_row(cfg: AppConfig, workers: int, steps: int, executor: str = "local", address: str | None = None) -> dict:
+    """Environment steps per second with ``workers`` parallel environments (on ``executor``) and random actions."""
     import functools
 
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
     from asnmpc.experiments.env_factory import build_env
-    from asnmpc.rl.ppo import worker
+    from asnmpc.rl.ppo import vector_env, worker
 
-    factories = [worker(functools.partial(build_env, cfg)) for _ in range(workers)]
-    vec = SubprocVecEnv(factories, start_method="fork") if workers > 1 else DummyVecEnv(factories)
+    vec = vector_env([worker(functools.partial(build_env, cfg)) for _ in range(workers)], executor, address)
     try:
         vec.seed(cfg.seed)
         vec.reset()
@@ -90,16 +87,26 @@ def rl_row(cfg: AppConfig, workers: int, steps: int) -> dict:
         wall = time.perf_counter() - t0
     finally:
         vec.close()
-    return {"workers": workers, "env_steps": done, "env_steps_per_s": done / wall, "mpc_calls_per_s": done * n_switch / wall, "wall_s": wall}
+    return {"executor": executor, "workers": workers, "env_steps": done, "env_steps_per_s": done / wall, "vs_local": np.nan,
+            "mpc_calls_per_s": done * n_switch / wall, "wall_s": wall}
 
 
-def run_rl_bench(cfg: AppConfig, steps: int, on_row=None) -> pd.DataFrame:
+def rl_plan(executor: str = "local") -> list[tuple[str, int]]:
+    """The rows of ``bench --rl``: 1 and 2 local workers, then as many on ``executor`` when it is not local."""
+    return [(e, w) for e in dict.fromkeys(("local", executor)) for w in (1, 2)]
+
+
+def run_rl_bench(cfg: AppConfig, steps: int, executor: str = "local", address: str | None = None, on_row=None) -> pd.DataFrame:
+    """``rl_plan``'s rows; ``vs_local`` is a row's env steps/s over the local row with as many workers (same run)."""
     rows = []
-    for workers in (1, 2):
-        rows.append(rl_row(cfg, workers, steps))
+    for ex, workers in rl_plan(executor):
+        rows.append(rl_row(cfg, workers, steps, ex, address))
         if on_row is not None:
             on_row(rows[-1])
-    return pd.DataFrame(rows, columns=RL_COLUMNS)
+    table = pd.DataFrame(rows, columns=RL_COLUMNS)
+    local = table[table.executor == "local"].set_index("workers").env_steps_per_s
+    table["vs_local"] = table.env_steps_per_s / table.workers.map(local)
+    return table
 
 
 # Closed-loop quality on a real race line (issue: SNMPC, "Closed-loop quality"; issue: the authors' closed

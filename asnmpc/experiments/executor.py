@@ -10,6 +10,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
+from asnmpc.cluster import connect_ray
 from asnmpc.errors import UserError
 from asnmpc.threads import single_thread
 
@@ -37,11 +38,7 @@ def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", worker
             for f in as_completed(futures):
                 yield f.result()
     elif executor == "ray":
-        try:
-            import ray
-        except ImportError:
-            raise UserError("--executor ray needs Ray: pip install 'asnmpc[ray]'") from None
-        ray.init(address=address, ignore_reinit_error=True, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+        ray = connect_ray(address)
         remote = ray.remote(num_cpus=1)(fn)
         pending = [remote.remote(*a) for a in args]
         while pending:

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, WorkerLost
 from asnmpc.experiments.agents import policy_files
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
@@ -18,7 +18,7 @@ from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import write_layout
-from asnmpc.rl.ppo import train
+from asnmpc.rl.ppo import TRAIN_EXECUTORS, train
 
 EVAL_SEED = 12345
 
@@ -39,12 +39,16 @@ def whole_rollouts(total_steps: int, n_steps: int, n_envs: int) -> int:
 
 
 def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None, resume: Path | None = None, show: bool = True,
-                 total_steps: int | None = None, say=print) -> Path:
+                 total_steps: int | None = None, say=print, executor: str = "local", address: str | None = None) -> Path:
     """Train in a new folder, or continue the one given by ``resume`` with its own config.
 
     ``total_steps`` raises the target of a resumed training (a training continued over sessions). The
-    target is rounded up to whole rollouts, and ``say`` is told when it is.
+    target is rounded up to whole rollouts, and ``say`` is told when it is. ``executor`` (local, ray) and
+    ``address`` say where the environment workers run; a worker that dies stops the training with a
+    ``WorkerLost`` that names the checkpoint to resume from.
     """
+    if executor not in TRAIN_EXECUTORS:
+        raise UserError(f"--executor {executor}: expected one of {', '.join(TRAIN_EXECUTORS)}")
     if resume is not None:
         resume = Path(resume)
         if not (resume / "config.yaml").is_file() or not (resume / "train.json").is_file():
@@ -59,6 +63,10 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         n_envs = os.cpu_count() or 1
     if n_envs < 1:
         raise UserError(f"--n-envs: expected >= 1, got {n_envs}")
+    if executor == "ray":  # Ray installed, reachable and with a CPU per worker, before a folder is written
+        from asnmpc.rl.ray_vec_env import connect_workers
+
+        connect_workers(n_envs, address)
     if resume is None:
         probe = build_env(cfg)  # fail on bad input before a folder exists; also gives the layout
         folder = None
@@ -86,7 +94,11 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show,
               init_logits=init, early_stop_penalty_m=p.eval_early_stop_penalty_m, say=say,
-              **dict(zip(("best_name", "final_name"), policy_files(folder))))
+              executor=executor, address=address, **dict(zip(("best_name", "final_name"), policy_files(folder))))
+    except WorkerLost as e:
+        steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]
+        raise WorkerLost(f"{e}; the training stopped: continue it from its checkpoint at step {steps} with "
+                         f"asnmpc train --resume {folder}") from None
     finally:
         learning_curve(folder, folder / "learning_curve.png")
     return folder

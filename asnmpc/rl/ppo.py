@@ -25,12 +25,14 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import ResultsWriter
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
 from asnmpc.atomic import write_atomic, write_text_atomic
+from asnmpc.errors import UserError
 from asnmpc.threads import single_thread
 
 EnvFactory = Callable[[], object]
+TRAIN_EXECUTORS = ("local", "ray")
 
 
 MONITOR_HEADER_LINES = 2  # SB3's monitor CSV: a JSON comment line and the column names, then one row per episode
@@ -112,7 +114,8 @@ class AtomicCheckpoint(BaseCallback):
         self._saved_block = -1
 
     def _on_training_start(self) -> None:
-        self._saved_block = self.num_timesteps // self.every
+        # A new training saves at its first rollout start too: there is always a checkpoint to resume from.
+        self._saved_block = self.num_timesteps // self.every if self.num_timesteps > 0 else -1
 
     def _on_rollout_start(self) -> None:
         if self.num_timesteps // self.every > self._saved_block:
@@ -216,7 +219,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
           checkpoint_every: int, eval_every: int, make_eval_env: EnvFactory | None = None, eval_episodes: int = 1,
           eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None,
           early_stop_penalty_m: float = 10.0, say: Callable[[str], None] = print, best_name: str = "best.zip",
-          final_name: str = "policy.zip") -> PPO:
+          final_name: str = "policy.zip", executor: str = "local", address: str | None = None) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
     evaluation's policy as ``best_name``.
 
@@ -226,11 +229,11 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     ``eval_seed`` (see ``SeededEval``). Every rollout starts with fresh episodes (``FreshEpisodes``), so a
     resumed training is the uninterrupted one: the same policy, bit for bit, when no QP hit its time
     limit (``controller.mpc.qp_time_limit_s``, the one input that depends on the machine's speed).
+    ``executor`` and ``address`` say where the workers run (``vector_env``); the training is the same on each.
     """
     folder = Path(folder)
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
-    factories = [worker(make_env) for _ in range(n_envs)]
-    vec = SubprocVecEnv(factories, start_method="fork") if n_envs > 1 else DummyVecEnv(factories)
+    vec = vector_env([worker(make_env) for _ in range(n_envs)], executor, address)
     last = folder / "checkpoints" / "last.zip"
     resuming = resume and last.is_file()
     state = read_resume_state(last) if resuming else None
@@ -265,9 +268,9 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     callbacks = [FreshEpisodes(seed), checkpoint]
     eval_vec = None
     if eval_every > 0 and make_eval_env is not None:
-        eval_factories = [worker(make_eval_env) for _ in range(eval_episodes)]
-        # Wrapped like the training env (SB3's EvalCallback warns on a type mismatch); it logs to no file.
-        eval_vec = VecMonitor(SubprocVecEnv(eval_factories, start_method="fork") if eval_episodes > 1 else DummyVecEnv(eval_factories))
+        # Its workers run only between rollouts, so on Ray they reserve no CPU of the training's.
+        evaluators = vector_env([worker(make_eval_env) for _ in range(eval_episodes)], executor, address, num_cpus=0.0)
+        eval_vec = VecMonitor(evaluators)  # wrapped like the training env (SB3's EvalCallback warns on a mismatch); logs to no file
         callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, early_stop_penalty_m, best_name))
     remaining = total_steps - model.num_timesteps
     if state is not None:
@@ -282,6 +285,18 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         if eval_vec is not None:
             eval_vec.close()
     return model
+
+
+def vector_env(factories: list[EnvFactory], executor: str = "local", address: str | None = None, num_cpus: float = 1.0) -> VecEnv:
+    """The workers of ``factories``: forked processes here (``local``; one runs in this process), or Ray actors
+    (``ray``, on the cluster at ``address``, each reserving ``num_cpus``)."""
+    if executor == "ray":
+        from asnmpc.rl.ray_vec_env import RayVecEnv
+
+        return RayVecEnv(factories, address, num_cpus)
+    if executor != "local":
+        raise UserError(f"--executor {executor}: expected one of {', '.join(TRAIN_EXECUTORS)}")
+    return SubprocVecEnv(factories, start_method="fork") if len(factories) > 1 else DummyVecEnv(factories)
 
 
 def worker(make_env: EnvFactory) -> Callable[[], object]:
