@@ -263,10 +263,14 @@ def bench(
     address: Optional[str] = typer.Option(None, help="Ray cluster address with --executor ray (default: start a local Ray)."),
     quality: bool = typer.Option(False, "--quality", help="Instead: the SNMPC's tracking on the real TUM Monteblanco line against the targets."),
     line_dir: Path = typer.Option(Path("../shared/tracks/tum-control"), help="Folder with the TUM-CONTROL files for --quality."),
+    estimator: bool = typer.Option(False, "--estimator", help="Instead: how fast and well the online noise estimate follows the re-draws."),
+    seeds: int = typer.Option(10, help="With --estimator: seeds (110 s runs) per loop preset."),
+    workers: Optional[int] = typer.Option(None, help="With --estimator: local workers (default: the number of cores)."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """Time the NMPC and the SNMPC (n_u = 5, 25, 38 nodes) in closed loop on monteblanco under the paper noise,
-    with --rl the RL environment's throughput, or with --quality the closed-loop quality on a real line."""
+    with --rl the RL environment's throughput, with --quality the closed-loop quality on a real line, or with
+    --estimator the online noise estimate against the true sigmas."""
     import sys as _sys
 
     from rich.progress import Progress
@@ -282,6 +286,9 @@ def bench(
         raise UserError("--calls must be >= 1 and --warmup >= 0")
     if quality:
         _bench_quality(line_dir, out, overrides or [])
+        return
+    if estimator:
+        _bench_estimator(seeds, workers, out, overrides or [])
         return
     if executor not in TRAIN_EXECUTORS:
         raise UserError(f"--executor {executor}: expected one of {', '.join(TRAIN_EXECUTORS)}")
@@ -354,6 +361,41 @@ def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) ->
     console.print(_table("robustification under the quality noise (same noise at both kappa)", rob.to_dict("records")))
     console.print(_table(f"kappa {verdict['kappa_high']} against {verdict['kappa_low']}: max |e_lat| ratio <= {ROBUST_MAX_RATIO} and fewer steps with h > 1",
                          [verdict]))
+    console.print(f"run folder: {rf.final}")
+
+
+def _bench_estimator(seeds: int, workers: Optional[int], out: Optional[Path], overrides: list[str]) -> None:
+    """``asnmpc bench --estimator``: ``seeds`` runs on each loop preset and a noise-free one each; tables and a plot."""
+    import json
+    import sys as _sys
+
+    from rich.progress import Progress
+
+    from asnmpc.analysis.plots import sigma_estimates
+    from asnmpc.atomic import write_atomic, write_text_atomic
+    from asnmpc.experiments.build import runs_root
+    from asnmpc.experiments.config import to_yaml
+    from asnmpc.experiments.estimator_bench import BASE, SETTLE_S, SIMS, TOLERANCE, run_estimator_bench
+    from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
+
+    if seeds < 1:
+        raise UserError(f"--seeds: expected at least 1, got {seeds}")
+    base, node, ov = _compose({}, [*BASE, *overrides])
+    for sim in SIMS:  # every config composes before anything runs
+        _compose({}, [*BASE, f"sim={sim}", *overrides])
+    with run_folder(runs_root(base), "bench", base.track.name, "estimator") as rf:
+        write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seeds": list(range(seeds)), "sims": list(SIMS)}, _sys.argv))
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("estimator runs", total=(seeds + 1) * len(SIMS))
+            periods, table, errors, series = run_estimator_bench(seeds, overrides, workers, on_run=lambda: bar.advance(task))
+        write_atomic(rf.path / "estimator_periods.csv", lambda p: periods.to_csv(p, index=False))
+        write_atomic(rf.path / "estimator.csv", lambda p: table.to_csv(p, index=False))
+        write_text_atomic(rf.path / "model_error.json", json.dumps(errors, indent=2))
+        sigma_estimates(series, rf.path / "estimator.png")
+        if out is not None:
+            write_atomic(out, lambda p: table.to_csv(p, index=False))
+    console.print(_table(f"online noise estimate: |relative error| {SETTLE_S:g} s into each period (target <= {TOLERANCE:g} for v_lon, v_lat, "
+                         f"psi_dot) and after", table.to_dict("records")))
     console.print(f"run folder: {rf.final}")
 
 

@@ -6,6 +6,7 @@ defaults:
   - vehicle: edgar
   - disturbance: none
   - sim: paper
+  - estimator: none   # or innovation: the online noise estimate (conf/estimator)
   - controller: baseline
   - adapt: both
   - ppo: default

@@ -267,3 +267,26 @@ def test_a_shipped_agent_folder_resumes_training(tmp_path):
     assert json.loads((agent / "checkpoints" / "state.json").read_text())["num_timesteps"] == 24
     # No evaluation between 16 and 24 steps found a better policy: the shipped one stays, the final is beside it.
     assert (agent / "policy.zip").read_bytes() == shipped and (agent / "final.zip").is_file() and not (agent / "best.zip").exists()
+
+
+@pytest.mark.parametrize("redraw", ["episode", "period"])
+def test_training_under_wrong_assumptions_scales_the_true_sigmas(redraw):
+    """With ``rl.assumption_factor`` the SNMPC (and the agent's observation) assume the true sigmas times
+    log-uniform factors in the range: drawn per episode, or anew at each re-draw of the noise."""
+    env = _env("rl.assumption_factor=[0.5,2.0]", f"rl.assumption_redraw={redraw}", "disturbance.period_s=0.5", "rl.random_start=false")
+    factors = []
+    for seed in (1, 2):
+        env.reset(seed=seed)
+        for _ in range(3):
+            true = env.loop.noise.sigma_at(env.loop.k)
+            f = env.mpc.sigma_w / np.array([true["v_lon"], true["v_lat"], true["psi_dot"]])
+            factors.append(f)
+            obs = env._observation()
+            sigma_fields = [i for i, (name, _) in enumerate(env.fields) if name.startswith("sigma")]
+            np.testing.assert_allclose(obs[sigma_fields] * env._scale[sigma_fields], env.mpc.sigma_w, rtol=1e-6)
+            env.step(env.action_space.sample())
+    factors = np.array(factors).reshape(2, 3, 3)
+    assert np.all((factors >= 0.5 - 1e-12) & (factors <= 2.0 + 1e-12))
+    assert not np.allclose(factors[0, 0], factors[1, 0])  # a new draw each episode
+    steps_alike = np.allclose(factors[:, 0], factors[:, 2])
+    assert steps_alike == (redraw == "episode")  # the 0.5 s periods re-draw within an episode's steps

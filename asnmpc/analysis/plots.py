@@ -180,3 +180,18 @@ def learning_curve(folder: Path, path: Path) -> Path:
     ax.set_ylabel("return")
     ax.legend(loc="upper left")
     return _save(fig, path)
+
+
+def sigma_estimates(series: dict[str, pd.DataFrame], path: Path) -> Path:
+    """The online noise estimate against the true sigma over one run per loop (``bench --estimator``)."""
+    states = [c[4:] for c in next(iter(series.values())).columns if c.startswith("est_")]
+    fig, ax = plt.subplots(len(states), 1, figsize=(10, 2.4 * len(states)), sharex=True, squeeze=False)
+    for name, df in series.items():
+        for a, state in zip(ax[:, 0], states):
+            line, = a.plot(df["t"], df[f"est_{state}"], lw=0.8, label=f"estimate ({name})")
+            a.plot(df["t"], df[f"true_{state}"], lw=1.2, ls="--", color=line.get_color(), label=f"true ({name})")
+    for a, state in zip(ax[:, 0], states):
+        a.set_ylabel(f"sigma {state}")
+    ax[-1, 0].set_xlabel("t [s]")
+    ax[0, 0].legend(ncol=2, fontsize=8)
+    return _save(fig, path)

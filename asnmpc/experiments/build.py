@@ -12,6 +12,7 @@ from asnmpc.control.mpc import Mpc
 from asnmpc.errors import UserError
 from asnmpc.paths import cache_home, data_home, runs_home
 from asnmpc.sim.disturbance import NoiseProcess, SigmaRanges
+from asnmpc.sim.sigma_estimator import InnovationEstimator
 from asnmpc.sim.simulator import ClosedLoop
 from asnmpc.track.library import TrackLibrary
 from asnmpc.track.track import Track
@@ -19,7 +20,7 @@ from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.params import VehicleParams
 
 CONTROLLERS = ("baseline", "nmpc", "snmpc")
-ASSUMPTIONS = ("accurate", "fixed")
+ASSUMPTIONS = ("accurate", "fixed", "estimated")
 
 
 def runs_root(cfg: AppConfig) -> Path:
@@ -105,7 +106,27 @@ def sigma_listener(cfg: AppConfig, controller: Controller):
     return lambda sig: controller.set_params(sigma_w=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
 
 
+def build_sigma_estimator(cfg: AppConfig) -> InnovationEstimator | None:
+    """The configured online noise estimate (predicting with the config's vehicle), or None for ``estimator=none``."""
+    cfg.estimator.check(cfg.sim.dt)
+    if cfg.estimator.name == "none":
+        return None
+    return InnovationEstimator(cfg.vehicle, cfg.estimator, cfg.sim.dt, cfg.sim.substeps)
+
+
+def estimate_listener(cfg: AppConfig, controller: Controller):
+    """For an SNMPC with the estimated assumption: a callback that sets its sigma_w from the estimate
+    (None: back to ``controller.mpc.sigma_w``, at the start of a run)."""
+    if cfg.controller.sigma_assumption != "estimated" or not isinstance(controller, Mpc) or not controller.stochastic:
+        return None
+    if cfg.estimator.name == "none":
+        raise UserError("controller.sigma_assumption=estimated: expected an estimator (estimator=innovation), got estimator=none")
+    prior = list(cfg.controller.mpc.sigma_w)
+    return lambda sig: controller.set_params(sigma_w=prior if sig is None else [sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
+
+
 def build_loop(cfg: AppConfig, controller: Controller) -> ClosedLoop:
-    """The closed loop of ``cfg`` around ``controller``: its track, plant and noise, the sigma hook, and
-    the planner re-timing for the config's (nominal) vehicle."""
-    return ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle)
+    """The closed loop of ``cfg`` around ``controller``: its track, plant and noise, the sigma hooks, the
+    online noise estimate, and the planner re-timing for the config's (nominal) vehicle."""
+    return ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle,
+                      build_sigma_estimator(cfg), estimate_listener(cfg, controller))

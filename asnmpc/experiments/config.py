@@ -21,6 +21,7 @@ from asnmpc.control.settings import MpcSettings
 from asnmpc.errors import UserError
 from asnmpc.rl.env import EnvSettings
 from asnmpc.paths import CONF_DIR
+from asnmpc.sim.sigma_estimator import EstimatorSettings
 from asnmpc.sim.simulator import SimSettings
 from asnmpc.vehicle.params import VehicleParams
 
@@ -67,7 +68,8 @@ class ControllerConfig:
     """Which controller runs (``baseline``, ``nmpc``, ``snmpc``) and the MPC's settings.
 
     ``sigma_assumption``: ``accurate`` makes the SNMPC assume the simulated sigmas of v_lon, v_lat and
-    psi_dot (updated whenever the noise re-draws them), ``fixed`` keeps ``mpc.sigma_w``.
+    psi_dot (updated whenever the noise re-draws them), ``fixed`` keeps ``mpc.sigma_w``, ``estimated``
+    assumes the online estimate (``estimator=innovation``), with ``mpc.sigma_w`` until it is ready.
     """
 
     name: str = "baseline"
@@ -125,6 +127,7 @@ class AppConfig:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     adapt: AdaptConfig = field(default_factory=AdaptConfig)
     rl: EnvSettings = field(default_factory=EnvSettings)

@@ -20,6 +20,7 @@ from asnmpc.track.store import layout_track
 from asnmpc.track.track import Track
 
 RANDOM = "random"  # in rl.tracks: a new random layout each episode
+ASSUMPTION_REDRAWS = ("episode", "period")
 ENV_ID = "asnmpc/ASNMPC-v0"
 
 
@@ -31,12 +32,27 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
         raise UserError(f"controller: the agent adapts the SNMPC, got controller={cfg.controller.name} (expected snmpc)")
     if not cfg.rl.time_limit_s > 0:
         raise UserError(f"rl.time_limit_s: expected > 0, got {cfg.rl.time_limit_s}")
+    check_assumption_factor(cfg)
     sim = dataclasses.replace(cfg.sim, duration_s=cfg.rl.time_limit_s, stop_at_lap=cfg.rl.stop_at_lap)
     cfg = dataclasses.replace(cfg, sim=sim)
     mpc = build_controller(cfg)
     assert isinstance(mpc, Mpc)
     codec = ActionCodec(cfg.adapt.mode, mpc.s.N, mpc.kappa, mpc.n_u)
     return AsnmpcEnv(build_loop(cfg, mpc), cfg.rl, codec, track_source(cfg))
+
+
+def check_assumption_factor(cfg: AppConfig) -> None:
+    """``rl.assumption_factor`` is empty or a range 0 < lo <= hi, and scales the accurate assumption only."""
+    f, redraw = list(cfg.rl.assumption_factor), cfg.rl.assumption_redraw
+    if redraw not in ASSUMPTION_REDRAWS:
+        raise UserError(f"rl.assumption_redraw: expected one of {', '.join(ASSUMPTION_REDRAWS)}, got '{redraw}'")
+    if not f:
+        return
+    if len(f) != 2 or not all(np.isfinite(f)) or not 0 < f[0] <= f[1]:
+        raise UserError(f"rl.assumption_factor: expected a range [lo, hi] with 0 < lo <= hi, got {f}")
+    if cfg.controller.sigma_assumption != "accurate" or cfg.disturbance.name == "none":
+        raise UserError("rl.assumption_factor: scales the true sigmas, so it needs noise and controller.sigma_assumption=accurate "
+                        f"(got disturbance={cfg.disturbance.name}, controller.sigma_assumption={cfg.controller.sigma_assumption})")
 
 
 def track_source(cfg: AppConfig) -> Callable[[np.random.Generator], Track] | None:

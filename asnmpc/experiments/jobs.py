@@ -29,6 +29,9 @@ CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
     "asnmpc": (["controller=snmpc"], "both"),
     "asnmpc-kappa": (["controller=snmpc"], "kappa"),
     "asnmpc-uph": (["controller=snmpc"], "uph"),
+    # The SNMPC assuming the online noise estimate (the scenario's sigma_w until it is ready), static and adaptive.
+    "ssnmpc-est": (["controller=snmpc", "adapt=none", "estimator=innovation", "controller.sigma_assumption=estimated"], None),
+    "asnmpc-est": (["controller=snmpc", "estimator=innovation", "controller.sigma_assumption=estimated"], "both"),
 }
 
 

@@ -10,10 +10,10 @@ import pandas as pd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from asnmpc.atomic import write_atomic, write_text_atomic
-from asnmpc.experiments.build import build_controller, build_noise, build_plant, build_track, runs_root, sigma_listener
+from asnmpc.experiments.build import build_controller, build_loop, runs_root
 from asnmpc.experiments.config import AppConfig, to_yaml
 from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
-from asnmpc.sim.simulator import ClosedLoop, SimResult
+from asnmpc.sim.simulator import SimResult
 
 
 def write_result(folder: Path, result: SimResult) -> None:
@@ -26,12 +26,9 @@ def write_result(folder: Path, result: SimResult) -> None:
 
 def simulate(cfg: AppConfig, node, overrides: list[str], progress: bool = True) -> tuple[Path, dict]:
     """Build everything from the config first (so bad input writes nothing), run, write the folder."""
-    track = build_track(cfg)
-    plant = build_plant(cfg)
-    noise = build_noise(cfg, cfg.seed)
     controller = build_controller(cfg)
-    loop = ClosedLoop(track, plant, controller, cfg.sim, noise, sigma_listener(cfg, controller), cfg.vehicle)
-    with run_folder(runs_root(cfg), "simulate", track.name, cfg.tag or controller.name) as rf:
+    loop = build_loop(cfg, controller)
+    with run_folder(runs_root(cfg), "simulate", loop.track.name, cfg.tag or controller.name) as rf:
         write_provenance(rf.path, to_yaml(node), overrides, collect_meta({"seed": cfg.seed}, sys.argv))
         if progress:
             with Progress(TextColumn("simulate"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True) as bar:

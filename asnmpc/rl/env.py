@@ -44,6 +44,11 @@ class EnvSettings:
     # Episode tracks, one drawn uniformly per episode: track names, or ``random`` for a new random layout
     # each time (``track.generator``). Empty: ``track.name`` only.
     tracks: list[str] = field(default_factory=list)
+    # Training under wrong assumptions: the SNMPC assumes the true sigma_w times a factor drawn log-uniformly
+    # from [lo, hi] for each of v_lon, v_lat and psi_dot, anew each episode (``assumption_redraw: episode``) or
+    # at each re-draw of the noise (``period``); the agent sees only the assumption. Empty: off.
+    assumption_factor: list[float] = field(default_factory=list)
+    assumption_redraw: str = "episode"
 
 
 class AsnmpcEnv(gym.Env):
@@ -68,6 +73,22 @@ class AsnmpcEnv(gym.Env):
         self.action_space = codec.space
         self.observation_space = gym.spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(len(self.fields),), dtype=np.float32)
         self._last = np.zeros(4)
+        self._factor = np.ones(3)
+        if settings.assumption_factor:
+            self._wrap_assumption()
+
+    def _wrap_assumption(self) -> None:
+        """Make the loop's sigma hook (the accurate assumption) pass the true sigmas times ``_factor``."""
+        told = self.loop.sigma_listener
+        redraw = self.settings.assumption_redraw == "period"
+        lo, hi = np.log(self.settings.assumption_factor)
+
+        def assume(sig: dict[str, float]) -> None:
+            if redraw or self.loop.k == 0:
+                self._factor = np.exp(self.np_random.uniform(lo, hi, 3))
+            told({**sig, **{k: sig[k] * f for k, f in zip(("v_lon", "v_lat", "psi_dot"), self._factor)}})
+
+        self.loop.sigma_listener = assume
 
     def layout(self) -> dict:
         """What a policy trained on this environment expects: observation fields and action space."""

@@ -17,7 +17,7 @@ from asnmpc.vehicle.model import NX
 
 SIGMA_KEYS = ("xy", "psi", "v_lon", "v_lat", "psi_dot", "delta_f")
 # Which state index each sigma key perturbs (xy drives two states).
-_STATE_OF = {"xy": (0, 1), "psi": (2,), "v_lon": (3,), "v_lat": (4,), "psi_dot": (5,), "delta_f": (6,)}
+STATE_OF = {"xy": (0, 1), "psi": (2,), "v_lon": (3,), "v_lat": (4,), "psi_dot": (5,), "delta_f": (6,)}
 
 
 @dataclass
@@ -72,7 +72,7 @@ class NoiseProcess:
         out = np.zeros(NX)
         row = self.sigma_schedule[step // self.period_steps]
         for k, val in zip(SIGMA_KEYS, row):
-            out[list(_STATE_OF[k])] = val
+            out[list(STATE_OF[k])] = val
         return out
 
     def noise(self, step: int) -> np.ndarray:

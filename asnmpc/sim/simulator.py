@@ -15,6 +15,7 @@ from asnmpc.sim.actuation import Actuation
 from asnmpc.sim.disturbance import SIGMA_KEYS, NoiseProcess
 from asnmpc.sim.estimator import PAPER_WINDOWS, MovingAverage
 from asnmpc.sim.metrics import summarize
+from asnmpc.sim.sigma_estimator import InnovationEstimator
 from asnmpc.track.projection import Projector
 from asnmpc.track.reference import ArcLengthPlanner, Planner
 from asnmpc.track.track import Track
@@ -114,16 +115,23 @@ class ClosedLoop:
     """
 
     def __init__(self, track: Track, plant: VehicleParams, controller: Controller, settings: SimSettings, noise: NoiseProcess | None = None,
-                 sigma_listener: Callable[[dict[str, float]], None] | None = None, planner_vehicle: VehicleParams | None = None) -> None:
+                 sigma_listener: Callable[[dict[str, float]], None] | None = None, planner_vehicle: VehicleParams | None = None,
+                 sigma_estimator: InnovationEstimator | None = None,
+                 estimate_listener: Callable[[dict[str, float] | None], None] | None = None) -> None:
         """``sigma_listener`` is told the noise's sigmas at the start and whenever they are re-drawn
         (all zero without noise): the hook for a controller that assumes the simulated sigmas.
-        ``planner_vehicle``: the vehicle the re-timing planner accelerates with (default: the plant)."""
+        ``planner_vehicle``: the vehicle the re-timing planner accelerates with (default: the plant).
+        ``sigma_estimator`` estimates the noise from the measurements and the plant's inputs (logged as
+        ``est_sigma_<key>``); ``estimate_listener`` is told its estimate at every step once it is ready, and
+        None at the start: the hook for a controller that assumes the estimated sigmas."""
         settings.check()
         self.plant = plant
         self.controller = controller
         self.cfg = settings
         self.noise = noise
         self.sigma_listener = sigma_listener
+        self.sigma_estimator = sigma_estimator
+        self.estimate_listener = estimate_listener
         self.ggv = Ggv(plant.ggv)
         self._step = FastCall(step_function(plant, settings.dt, settings.substeps, "plant"))
         self.planner_vehicle = planner_vehicle or plant
@@ -150,6 +158,11 @@ class ClosedLoop:
         self.planner.reset()
         self.truth_projector.reset()
         self.estimator.reset()
+        if self.sigma_estimator is not None:
+            self.sigma_estimator.reset()
+            self._sigma_est = np.full((n, len(SIGMA_KEYS)), np.nan)
+        if self.estimate_listener is not None:
+            self.estimate_listener(None)
         self._states = np.full((3, n, len(STATE_NAMES)), np.nan)  # true, measured, estimated
         self._inputs = np.full((n, len(INPUT_NAMES)), np.nan)
         self._cols = {name: np.full(n, np.nan) for name in SERIES}
@@ -175,6 +188,11 @@ class ClosedLoop:
         k = self.k
         self.x_meas = self.x + (self.noise.noise(k) if self.noise is not None and k < self.noise.n_steps else 0.0)
         self.x_est = self.estimator.update(self.x_meas)
+        est = self.sigma_estimator
+        if est is not None:
+            est.update(self.x_meas)
+            if est.ready and self.estimate_listener is not None:
+                self.estimate_listener(est.sigma())
         # The truth's projection serves the log of step k and, when the window starts there, the planner.
         self._proj = self.truth_projector.project(self.x[0], self.x[1])
         v = float(np.hypot(self.x_est[3], self.x_est[4]))
@@ -203,6 +221,9 @@ class ClosedLoop:
             x_est, ref = self.x_est, self.ref
             u, info = self.controller.step(x_est, ref)
             x_plant, u_plant = self.actuation.apply(x, u, x_est)
+            if self.sigma_estimator is not None:
+                self._sigma_est[k] = list(self.sigma_estimator.sigma().values())
+                self.sigma_estimator.predict(*self.actuation.apply(self.x_meas, u, x_est))  # the plant's step as measured
             # Log the state at t with the input applied from t.
             proj = self._proj
             v_ref_true = float(track.at("v_ref", proj.s))
@@ -268,6 +289,8 @@ class ClosedLoop:
             data[name] = self._inputs[start:stop, i]
         data.update({name: cols[name][start:stop] for name in SERIES[1:]})
         data.update({name: a[start:stop] for name, a in self._extra.items()})
+        if self.sigma_estimator is not None:
+            data.update({f"est_sigma_{key}": self._sigma_est[start:stop, i] for i, key in enumerate(SIGMA_KEYS)})
         data["status"] = self._status[start:stop]
         return pd.DataFrame(data)
 

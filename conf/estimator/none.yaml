@@ -1,0 +1,2 @@
+# No online noise estimate (the default).
+name: none
