@@ -190,6 +190,11 @@ def eval_(
     cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "max_abs_e_lat_m_ci95", "rms_e_lat_m", "infeasible_calls",
             "constraint_violations", "laps_completed", "early_stops", "improvement_max_e_lat_pct"]
     console.print(_table("eval: mean over seeds (ci95 = half-width); improvement in max |e_lat| over ssnmpc [%]", summary[cols].to_dict("records")))
+    if (folder / "recovery.csv").is_file():
+        import pandas as pd
+
+        console.print(_table("online noise estimate: share of the inaccurate assumption's loss won back [%] (recovery.csv)",
+                             pd.read_csv(folder / "recovery.csv").to_dict("records")))
     console.print(f"run folder: {folder}")
 
 

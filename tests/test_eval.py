@@ -53,6 +53,30 @@ def test_paired_bootstrap_against_the_delta_method():
     assert np.isnan(paired_bootstrap(base[:1], other[:1])[1])
 
 
+def test_recovery_of_the_inaccurate_assumptions_loss():
+    """Seeds of common difficulty: the accurate assumption at d, the inaccurate one at d + 1 m, the
+    estimate at d + 0.2 m (+- noise): 80 % of the loss won back, the interval around it; a seed that
+    one of the three runs lacks is left out, and a controller without its base gets no row."""
+    from asnmpc.analysis.tables import recovery
+
+    rng = np.random.default_rng(3)
+    d = rng.uniform(1.0, 2.0, 12)
+    rows = []
+    for seed in range(12):
+        rows += [("ssnmpc", "accurate", d[seed], seed), ("ssnmpc", "inaccurate", d[seed] + 1.0, seed),
+                 ("ssnmpc-est", "inaccurate", d[seed] + 0.2 + 0.05 * rng.standard_normal(), seed)]
+    rows.append(("ssnmpc-est", "inaccurate", 9.0, 12))  # no ssnmpc runs for seed 12
+    rows.append(("asnmpc-est", "inaccurate", 1.0, 0))  # no asnmpc
+    runs = pd.DataFrame(rows, columns=["controller", "scenario", "max_abs_e_lat_m", "seed"]).assign(track="monteblanco")
+    runs["constraint_violations"] = runs.controller.map({"ssnmpc": 10.0, "ssnmpc-est": 4.0, "asnmpc-est": 0.0}) + (runs.scenario == "accurate")
+    (r,) = recovery(runs).itertuples()
+    assert (r.controller, r.reference, r.scenario, r.seeds) == ("ssnmpc-est", "ssnmpc", "inaccurate", 12)
+    est = runs[(runs.controller == "ssnmpc-est") & (runs.seed < 12)].max_abs_e_lat_m.mean()
+    assert r.gap_m == pytest.approx(1.0) and r.recovered_pct == pytest.approx(100 * (d.mean() + 1.0 - est))
+    assert r.recovered_ci_lo < r.recovered_pct < r.recovered_ci_hi and r.recovered_ci_hi - r.recovered_ci_lo < 10
+    assert (r.violations_inaccurate, r.violations_estimated, r.violations_accurate) == (10.0, 4.0, 11.0)
+
+
 def test_summary_gain_is_paired_by_seed():
     runs = pd.DataFrame([
         {"controller": c, "scenario": "accurate", "track": "x", "seed": s, "max_abs_e_lat_m": v, "rms_e_lat_m": 0.1, "p95_abs_e_lat_m": 0.1,

@@ -1,6 +1,6 @@
 """The paper's figures from job logs: deviations, gg-diagram, e_lat heat map, kappa/T_u along the
 track, solver status, and box plots of |e_lat|; beyond them the static grid's map, the Pareto plot of
-tracking against violations, and the learning curve. Each is one PNG, written atomically."""
+tracking against violations, the learning curve and the online noise estimate. Each is one PNG, written atomically."""
 
 from __future__ import annotations
 
@@ -183,15 +183,15 @@ def learning_curve(folder: Path, path: Path) -> Path:
 
 
 def sigma_estimates(series: dict[str, pd.DataFrame], path: Path) -> Path:
-    """The online noise estimate against the true sigma over one run per loop (``bench --estimator``)."""
+    """The online noise estimate against the true sigma over one run per loop (``bench --estimator``), a column each."""
     states = [c[4:] for c in next(iter(series.values())).columns if c.startswith("est_")]
-    fig, ax = plt.subplots(len(states), 1, figsize=(10, 2.4 * len(states)), sharex=True, squeeze=False)
-    for name, df in series.items():
-        for a, state in zip(ax[:, 0], states):
-            line, = a.plot(df["t"], df[f"est_{state}"], lw=0.8, label=f"estimate ({name})")
-            a.plot(df["t"], df[f"true_{state}"], lw=1.2, ls="--", color=line.get_color(), label=f"true ({name})")
-    for a, state in zip(ax[:, 0], states):
-        a.set_ylabel(f"sigma {state}")
-    ax[-1, 0].set_xlabel("t [s]")
-    ax[0, 0].legend(ncol=2, fontsize=8)
+    fig, ax = plt.subplots(len(states), len(series), figsize=(6 * len(series), 2.4 * len(states)), sharex=True, squeeze=False)
+    for col, (name, df) in enumerate(series.items()):
+        for a, state in zip(ax[:, col], states):
+            a.plot(df["t"], df[f"est_{state}"], lw=0.8, label="estimate")
+            a.plot(df["t"], df[f"true_{state}"], lw=1.2, ls="--", color="k", label="true")
+            a.set_ylabel(f"sigma {state}")
+        ax[0, col].set_title(f"sim={name}")
+        ax[-1, col].set_xlabel("t [s]")
+    ax[0, 0].legend(fontsize=8)
     return _save(fig, path)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from asnmpc.analysis.tables import paired_bootstrap
+from asnmpc.analysis.tables import paired_bootstrap, recovery
 
 # (claim, paper value in %), as stated in the paper's Section V.
 PAPER = {
@@ -110,6 +110,18 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned:
         for _, r in pareto[pareto.kind != "static grid"].iterrows():
             lines.append(f"| {r.controller} | {r.constraint_violations:.1f} ± {np.nan_to_num(r.constraint_violations_ci95):.1f} | "
                          f"{r.max_abs_e_lat_m:.2f} ± {np.nan_to_num(r.max_abs_e_lat_m_ci95):.2f} | {r.position} |")
+    rec = recovery(runs)
+    if len(rec):
+        lines += ["", "## The online noise estimate: share of the inaccurate assumption's loss won back", "",
+                  "100 % tracks as well as the accurate assumption (the simulated sigmas), 0 % as the inaccurate one; paired",
+                  "bootstrap 95 % interval over seeds (`recovery.csv`). Target (estimator issue): >= 80 % for sSNMPC on Monteblanco.", "",
+                  "| controller | scenario | track | seeds | loss of the inaccurate assumption (m) | won back | 95 % CI | "
+                  "violations per run: inaccurate, estimated, accurate |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for _, r in rec.iterrows():
+            ci = "" if np.isnan(r.recovered_ci_lo) else f"[{r.recovered_ci_lo:.0f}, {r.recovered_ci_hi:.0f}] %"
+            lines.append(f"| {r.controller} | {r.scenario} | {r.track} | {r.seeds} | {r.gap_m:.3f} | {r.recovered_pct:.0f} % | {ci} | "
+                         f"{r.violations_inaccurate:.1f}, {r.violations_estimated:.1f}, {r.violations_accurate:.1f} |")
     stops = runs[runs.stop_reason != "duration"]
     if len(stops):
         lines += ["", "## Runs that stopped early", "", "| controller | scenario | track | seed | reason | at t [s] |", "| --- | --- | --- | --- | --- | --- |"]

@@ -77,3 +77,49 @@ def summarize(runs: pd.DataFrame, reference: str = "ssnmpc") -> pd.DataFrame:
             row.update({"improvement_max_e_lat_pct": np.nan, "improvement_ci_lo": np.nan, "improvement_ci_hi": np.nan})
         out.append(row)
     return pd.DataFrame(out)
+
+
+ESTIMATED = "-est"  # suffix of a controller that assumes the online noise estimate (``ssnmpc-est`` for ``ssnmpc``)
+
+
+def recovery(runs: pd.DataFrame, accurate: str = "accurate", n: int = 5000, seed: int = 0) -> pd.DataFrame:
+    """How much of the inaccurate assumption's loss the online estimate wins back, per controller ``X-est``
+    with its ``X`` in the runs, per track and scenario other than ``accurate``:
+
+        recovered = (e(X, scenario) - e(X-est, scenario)) / (e(X, scenario) - e(X, accurate)),
+
+    e the mean max |e_lat| over the seeds all three runs have (100 % is the accurate assumption's
+    tracking), with a paired bootstrap 95 % interval over those seeds. An assumption that is too low
+    loses in constraint violations rather than tracking (a negative gap), so the three runs' mean
+    true-h violations come with it."""
+    from scipy import stats
+
+    def fraction(inacc: np.ndarray, est: np.ndarray, acc: np.ndarray, axis: int = -1) -> np.ndarray:
+        m = inacc.mean(axis=axis)
+        return 100.0 * (m - est.mean(axis=axis)) / (m - acc.mean(axis=axis))
+
+    rows = []
+    indexed = runs.set_index(["controller", "scenario", "track", "seed"])
+    e, v = indexed["max_abs_e_lat_m"], indexed["constraint_violations"]
+    for c in sorted(set(runs.controller)):
+        base = c[: -len(ESTIMATED)]
+        if not c.endswith(ESTIMATED) or base not in set(runs.controller):
+            continue
+        for (sc, tr), g in runs[(runs.controller == c) & (runs.scenario != accurate)].groupby(["scenario", "track"]):
+            seeds = [s for s in g.seed if (base, sc, tr, s) in e.index and (base, accurate, tr, s) in e.index]
+            if not seeds:
+                continue
+            runs_of = ((base, sc), (c, sc), (base, accurate))
+            inacc, est, acc = (np.array([e[(name, scen, tr, s)] for s in seeds]) for name, scen in runs_of)
+            viol = [float(np.mean([v[(name, scen, tr, s)] for s in seeds])) for name, scen in runs_of]
+            row = {"controller": c, "reference": base, "scenario": sc, "track": tr, "seeds": len(seeds), "gap_m": inacc.mean() - acc.mean(),
+                   "recovered_m": inacc.mean() - est.mean(), "recovered_pct": float(fraction(inacc, est, acc)),
+                   "violations_inaccurate": viol[0], "violations_estimated": viol[1], "violations_accurate": viol[2]}
+            lo = hi = np.nan
+            if len(seeds) > 1:
+                ci = stats.bootstrap((inacc, est, acc), fraction, paired=True, vectorized=True, n_resamples=n, confidence_level=0.95,
+                                     method="percentile", random_state=np.random.default_rng(seed)).confidence_interval
+                lo, hi = float(ci.low), float(ci.high)
+            rows.append({**row, "recovered_ci_lo": lo, "recovered_ci_hi": hi})
+    return pd.DataFrame(rows, columns=["controller", "reference", "scenario", "track", "seeds", "gap_m", "recovered_m", "recovered_pct",
+                                       "recovered_ci_lo", "recovered_ci_hi", "violations_inaccurate", "violations_estimated", "violations_accurate"])

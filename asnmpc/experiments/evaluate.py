@@ -17,7 +17,7 @@ from asnmpc.experiments.config import compose_config, to_yaml
 from asnmpc.experiments.executor import check_executor, run_all
 from asnmpc.experiments.jobs import Job, run_job
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
-from asnmpc.analysis.tables import collect_runs, summarize
+from asnmpc.analysis.tables import collect_runs, recovery, summarize
 from asnmpc.vehicle.ggv import Ggv
 
 
@@ -49,6 +49,9 @@ def write_tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     summary = summarize(runs)
     write_atomic(folder / "runs.csv", lambda p: runs.to_csv(p, index=False))
     write_atomic(folder / "summary.csv", lambda p: summary.to_csv(p, index=False))
+    rec = recovery(runs)
+    if len(rec):
+        write_atomic(folder / "recovery.csv", lambda p: rec.to_csv(p, index=False))
     return runs, summary
 
 
