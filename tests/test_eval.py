@@ -67,11 +67,12 @@ def test_recovery_of_the_inaccurate_assumptions_loss():
                  ("ssnmpc-est", "inaccurate", d[seed] + 0.2 + 0.05 * rng.standard_normal(), seed)]
     rows.append(("ssnmpc-est", "inaccurate", 9.0, 12))  # no ssnmpc runs for seed 12
     rows.append(("asnmpc-est", "inaccurate", 1.0, 0))  # no asnmpc
+    rows += [("ssnmpc", "nominal", 0.5, 0), ("ssnmpc-est", "nominal", 0.5, 0)]  # not an inaccurate assumption: no row
     runs = pd.DataFrame(rows, columns=["controller", "scenario", "max_abs_e_lat_m", "seed"]).assign(track="monteblanco")
     runs["constraint_violations"] = runs.controller.map({"ssnmpc": 10.0, "ssnmpc-est": 4.0, "asnmpc-est": 0.0}) + (runs.scenario == "accurate")
     (r,) = recovery(runs).itertuples()
     assert (r.controller, r.reference, r.scenario, r.seeds) == ("ssnmpc-est", "ssnmpc", "inaccurate", 12)
-    est = runs[(runs.controller == "ssnmpc-est") & (runs.seed < 12)].max_abs_e_lat_m.mean()
+    est = runs[(runs.controller == "ssnmpc-est") & (runs.scenario == "inaccurate") & (runs.seed < 12)].max_abs_e_lat_m.mean()
     assert r.gap_m == pytest.approx(1.0) and r.recovered_pct == pytest.approx(100 * (d.mean() + 1.0 - est))
     assert r.recovered_ci_lo < r.recovered_pct < r.recovered_ci_hi and r.recovered_ci_hi - r.recovered_ci_lo < 10
     assert (r.violations_inaccurate, r.violations_estimated, r.violations_accurate) == (10.0, 4.0, 11.0)

@@ -84,7 +84,8 @@ ESTIMATED = "-est"  # suffix of a controller that assumes the online noise estim
 
 def recovery(runs: pd.DataFrame, accurate: str = "accurate", n: int = 5000, seed: int = 0) -> pd.DataFrame:
     """How much of the inaccurate assumption's loss the online estimate wins back, per controller ``X-est``
-    with its ``X`` in the runs, per track and scenario other than ``accurate``:
+    with its ``X`` in the runs, per track and ``inaccurate*`` scenario (the accurate one's noise, another
+    assumption):
 
         recovered = (e(X, scenario) - e(X-est, scenario)) / (e(X, scenario) - e(X, accurate)),
 
@@ -105,7 +106,7 @@ def recovery(runs: pd.DataFrame, accurate: str = "accurate", n: int = 5000, seed
         base = c[: -len(ESTIMATED)]
         if not c.endswith(ESTIMATED) or base not in set(runs.controller):
             continue
-        for (sc, tr), g in runs[(runs.controller == c) & (runs.scenario != accurate)].groupby(["scenario", "track"]):
+        for (sc, tr), g in runs[(runs.controller == c) & runs.scenario.str.startswith("inaccurate")].groupby(["scenario", "track"]):
             seeds = [s for s in g.seed if (base, sc, tr, s) in e.index and (base, accurate, tr, s) in e.index]
             if not seeds:
                 continue

@@ -33,11 +33,12 @@ def period_errors(sim: str, seed: int, overrides: list[str]) -> tuple[list[dict]
     """One run: a row per (period, sigma key) with the estimate's relative error ``SETTLE_S`` into the period
     and its largest after that; and the run's log of the estimates and the true sigmas over time."""
     cfg, _ = compose_config([*BASE, f"sim={sim}", f"seed={seed}", *overrides])
-    result = build_loop(cfg, build_controller(cfg)).run()
+    loop = build_loop(cfg, build_controller(cfg))
+    result = loop.run()
     log = result.log
     t = log["t"].to_numpy()
     rows = []
-    for i, period in enumerate(result.sigma_schedule):
+    for period in result.sigma_schedule:
         t0, t1 = period["t_start_s"], period["t_start_s"] + cfg.disturbance.period_s
         after = (t >= t0 + SETTLE_S - 1e-9) & (t < t1 - 1e-9)
         if not after.any():
@@ -48,15 +49,10 @@ def period_errors(sim: str, seed: int, overrides: list[str]) -> tuple[list[dict]
             rel = est / period[key] - 1.0
             rows.append({"sim": sim, "seed": seed, "t_start_s": t0, "state": key, "sigma_true": period[key], "sigma_est_5s": est[k5],
                          "rel_err_5s": rel[k5], "max_abs_rel_err_after_5s": float(np.max(np.abs(rel[after])))})
-    truth = pd.DataFrame(result.sigma_schedule).iloc[np.arange(len(t)) // loop_noise_period(cfg)]
+    truth = pd.DataFrame(result.sigma_schedule).iloc[np.arange(len(t)) // loop.noise.period_steps]
     series = pd.DataFrame({"t": t, **{f"est_{k}": log[f"est_sigma_{k}"].to_numpy() for k in TARGET_STATES},
                            **{f"true_{k}": truth[k].to_numpy() for k in TARGET_STATES}})
     return rows, series
-
-
-def loop_noise_period(cfg) -> int:
-    """Steps per period of the sigma schedule (as ``NoiseProcess`` counts them)."""
-    return max(int(round(cfg.disturbance.period_s / cfg.sim.dt)), 1)
 
 
 def model_error(sim: str, overrides: list[str]) -> dict[str, float]:
