@@ -234,7 +234,7 @@ def train(
     track: Optional[str] = typer.Option(None, help="Training track (default: monteblanco)."),
     steps: Optional[int] = typer.Option(None, help="Total environment steps (ppo.total_steps)."),
     n_envs: Optional[int] = typer.Option(None, help="Parallel environments, one solver thread each "
-                                         "(default: one per core; a resumed run keeps its own unless given)."),
+                                         "(default: one per core, with --executor ray one per CPU of the cluster; a resumed run keeps its own unless given)."),
     seed: Optional[int] = typer.Option(None, help="Training seed."),
     resume: Optional[Path] = typer.Option(None, help="Continue this training run folder from its last checkpoint."),
     executor: str = typer.Option("local", help="Where the environment workers run: local (forked processes) or ray (Ray actors)."),

@@ -84,7 +84,8 @@ def _env_workers(pid: int) -> list[int]:
 
 
 def test_a_killed_ray_worker_stops_the_training_with_a_checkpoint_to_resume(tmp_path):
-    args = [sys.executable, "-m", "asnmpc.cli", "train", "--executor", "ray", "--n-envs", "2", "--steps", "100000", *TINY,
+    # No --n-envs: one worker per CPU of the (local) cluster.
+    args = [sys.executable, "-m", "asnmpc.cli", "train", "--executor", "ray", "--steps", "100000", *TINY,
             "ppo.checkpoint_every=16", "ppo.eval_every=0", f"paths.runs_dir={tmp_path}"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -94,7 +95,8 @@ def test_a_killed_ray_worker_stops_the_training_with_a_checkpoint_to_resume(tmp_
             assert proc.poll() is None, proc.stderr.read()
             assert time.monotonic() - t0 < 300
             time.sleep(0.1)
-        os.kill(_env_workers(proc.pid)[0], signal.SIGKILL)
+        workers = _env_workers(proc.pid)
+        os.kill(workers[0], signal.SIGKILL)
         _, err = proc.communicate(timeout=120)  # it ends: no hang on the dead worker
     finally:
         if proc.poll() is None:
@@ -102,6 +104,7 @@ def test_a_killed_ray_worker_stops_the_training_with_a_checkpoint_to_resume(tmp_
     assert proc.returncode == 2 and "Traceback" not in err
     (line,) = [ln for ln in err.splitlines() if ln.startswith("error:")]
     folder = state().parent.parent
+    assert json.loads((folder / "train.json").read_text())["n_envs"] == len(workers)
     at = json.loads(state().read_text())["num_timesteps"]
     assert "environment worker" in line and "died" in line and f"checkpoint at step {at}" in line and f"--resume {folder}" in line
     r = subprocess.run([sys.executable, "-m", "asnmpc.cli", "train", "--resume", str(folder), "--steps", str(at + 16)],

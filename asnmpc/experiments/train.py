@@ -59,6 +59,10 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         folder = resume
         before = json.loads((folder / "train.json").read_text())["n_envs"]
         n_envs = before if n_envs is None else n_envs
+    elif n_envs is None and executor == "ray":
+        from asnmpc.rl.ray_vec_env import cluster_cpus
+
+        n_envs = cluster_cpus(address)
     elif n_envs is None:
         n_envs = os.cpu_count() or 1
     if n_envs < 1:

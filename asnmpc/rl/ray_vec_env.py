@@ -58,6 +58,11 @@ class EnvWorker:
         return is_wrapped(self.env, wrapper)
 
 
+def cluster_cpus(address: str | None = None) -> int:
+    """The CPUs of the Ray cluster at ``address`` (a local Ray: this machine's cores)."""
+    return max(int(connect_ray(address).cluster_resources().get("CPU", 1)), 1)
+
+
 def connect_workers(n_workers: int, address: str | None = None, num_cpus: float = 1.0):
     """Ray, connected at ``address``, once it is clear that ``n_workers`` actors of ``num_cpus`` each fit the
     cluster: an actor that cannot be placed would wait forever."""
