@@ -285,7 +285,7 @@ def bench(
     from asnmpc.experiments.build import runs_root
     from asnmpc.experiments.config import override_keys, to_yaml
     from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
-    from asnmpc.rl.ppo import TRAIN_EXECUTORS
+    from asnmpc.rl.ppo import check_train_executor
 
     if calls < 1 or warmup < 0:
         raise UserError("--calls must be >= 1 and --warmup >= 0")
@@ -295,8 +295,7 @@ def bench(
     if estimator:
         _bench_estimator(seeds, workers, out, overrides or [])
         return
-    if executor not in TRAIN_EXECUTORS:
-        raise UserError(f"--executor {executor}: expected one of {', '.join(TRAIN_EXECUTORS)}")
+    check_train_executor(executor)
     if executor != "local" and not rl:
         raise UserError(f"--executor {executor}: only the --rl rows run on an executor")
     fixed = override_keys(list(overrides or [])) & {"controller.mpc.kappa", "controller.mpc.n_u", "controller.name"}

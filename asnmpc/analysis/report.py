@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from asnmpc.analysis.tables import paired_bootstrap, recovery
+from asnmpc.analysis.tables import paired_bootstrap
 
 # (claim, paper value in %), as stated in the paper's Section V.
 PAPER = {
@@ -56,7 +56,8 @@ def _fmt(x) -> str:
 
 def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned: dict[str, tuple[float, int]] | None = None,
                  pareto: pd.DataFrame | None = None) -> Path:
-    """Markdown with the claims table, infeasibility in the feasibility study and the plots. ``tuned``:
+    """Markdown with the claims table, infeasibility in the feasibility study, the online estimate's
+    ``recovery.csv`` (when the folder has one) and the plots. ``tuned``:
     controller name -> (kappa, n_u) of tuned static SNMPCs to compare the agent with; ``pareto``: the
     table of ``analysis.pareto.pareto_table``."""
     rows = [
@@ -110,8 +111,8 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned:
         for _, r in pareto[pareto.kind != "static grid"].iterrows():
             lines.append(f"| {r.controller} | {r.constraint_violations:.1f} ± {np.nan_to_num(r.constraint_violations_ci95):.1f} | "
                          f"{r.max_abs_e_lat_m:.2f} ± {np.nan_to_num(r.max_abs_e_lat_m_ci95):.2f} | {r.position} |")
-    rec = recovery(runs)
-    if len(rec):
+    if (folder / "recovery.csv").is_file():  # written with the study's tables (``evaluate.write_tables``)
+        rec = pd.read_csv(folder / "recovery.csv")
         lines += ["", "## The online noise estimate: share of the inaccurate assumption's loss won back", "",
                   "100 % tracks as well as the accurate assumption (the simulated sigmas), 0 % as the inaccurate one; paired",
                   "bootstrap 95 % interval over seeds (`recovery.csv`). Target (estimator issue): >= 80 % for sSNMPC on Monteblanco.", "",

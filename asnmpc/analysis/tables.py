@@ -37,11 +37,19 @@ def mean_ci(x: np.ndarray) -> tuple[float, float]:
     return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)))
 
 
-def paired_bootstrap(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: int = 0) -> tuple[float, float, float]:
-    """Improvement of ``other`` over ``base`` in % of the mean (positive = smaller), with a paired
-    bootstrap 95 % percentile interval over seeds (``scipy.stats.bootstrap``, seeds resampled jointly)."""
+def paired_interval(samples: tuple[np.ndarray, ...], statistic, n: int = 5000, seed: int = 0) -> tuple[float, float]:
+    """The paired bootstrap 95 % percentile interval of ``statistic(*samples, axis)`` over seeds
+    (``scipy.stats.bootstrap``, the samples' seeds resampled jointly)."""
     from scipy import stats
 
+    ci = stats.bootstrap(samples, statistic, paired=True, vectorized=True, n_resamples=n, confidence_level=0.95, method="percentile",
+                         random_state=np.random.default_rng(seed)).confidence_interval
+    return float(ci.low), float(ci.high)
+
+
+def paired_bootstrap(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: int = 0) -> tuple[float, float, float]:
+    """Improvement of ``other`` over ``base`` in % of the mean (positive = smaller), with a paired
+    bootstrap 95 % percentile interval over seeds (``paired_interval``)."""
     base, other = np.asarray(base, float), np.asarray(other, float)
 
     def gain(b: np.ndarray, o: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -51,9 +59,7 @@ def paired_bootstrap(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: i
     value = float(gain(base, other))
     if len(base) < 2:
         return value, float("nan"), float("nan")
-    res = stats.bootstrap((base, other), gain, paired=True, vectorized=True, n_resamples=n, confidence_level=0.95,
-                          method="percentile", random_state=np.random.default_rng(seed))
-    return value, float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return (value, *paired_interval((base, other), gain, n, seed))
 
 
 def summarize(runs: pd.DataFrame, reference: str = "ssnmpc") -> pd.DataFrame:
@@ -93,7 +99,6 @@ def recovery(runs: pd.DataFrame, accurate: str = "accurate", n: int = 5000, seed
     tracking), with a paired bootstrap 95 % interval over those seeds. An assumption that is too low
     loses in constraint violations rather than tracking (a negative gap), so the three runs' mean
     true-h violations come with it."""
-    from scipy import stats
 
     def fraction(inacc: np.ndarray, est: np.ndarray, acc: np.ndarray, axis: int = -1) -> np.ndarray:
         m = inacc.mean(axis=axis)
@@ -116,11 +121,7 @@ def recovery(runs: pd.DataFrame, accurate: str = "accurate", n: int = 5000, seed
             row = {"controller": c, "reference": base, "scenario": sc, "track": tr, "seeds": len(seeds), "gap_m": inacc.mean() - acc.mean(),
                    "recovered_m": inacc.mean() - est.mean(), "recovered_pct": float(fraction(inacc, est, acc)),
                    "violations_inaccurate": viol[0], "violations_estimated": viol[1], "violations_accurate": viol[2]}
-            lo = hi = np.nan
-            if len(seeds) > 1:
-                ci = stats.bootstrap((inacc, est, acc), fraction, paired=True, vectorized=True, n_resamples=n, confidence_level=0.95,
-                                     method="percentile", random_state=np.random.default_rng(seed)).confidence_interval
-                lo, hi = float(ci.low), float(ci.high)
+            lo, hi = paired_interval((inacc, est, acc), fraction, n, seed) if len(seeds) > 1 else (np.nan, np.nan)
             rows.append({**row, "recovered_ci_lo": lo, "recovered_ci_hi": hi})
     return pd.DataFrame(rows, columns=["controller", "reference", "scenario", "track", "seeds", "gap_m", "recovered_m", "recovered_pct",
                                        "recovered_ci_lo", "recovered_ci_hi", "violations_inaccurate", "violations_estimated", "violations_accurate"])

@@ -11,7 +11,7 @@ from asnmpc.control.base import Controller
 from asnmpc.control.mpc import Mpc
 from asnmpc.errors import UserError
 from asnmpc.paths import cache_home, data_home, runs_home
-from asnmpc.sim.disturbance import NoiseProcess, SigmaRanges
+from asnmpc.sim.disturbance import SIGMA_W_KEYS, NoiseProcess, SigmaRanges
 from asnmpc.sim.sigma_estimator import InnovationEstimator
 from asnmpc.sim.simulator import ClosedLoop
 from asnmpc.track.library import TrackLibrary
@@ -103,7 +103,7 @@ def sigma_listener(cfg: AppConfig, controller: Controller):
     """For an SNMPC with the accurate assumption: a callback that sets its sigma_w from the noise's sigmas."""
     if not isinstance(controller, Mpc) or not controller.stochastic or cfg.controller.sigma_assumption != "accurate":
         return None
-    return lambda sig: controller.set_params(sigma_w=[sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
+    return lambda sig: controller.set_params(sigma_w=[sig[k] for k in SIGMA_W_KEYS])
 
 
 def build_sigma_estimator(cfg: AppConfig) -> InnovationEstimator | None:
@@ -122,7 +122,7 @@ def estimate_listener(cfg: AppConfig, controller: Controller):
     if cfg.estimator.name == "none":
         raise UserError("controller.sigma_assumption=estimated: expected an estimator (estimator=innovation), got estimator=none")
     prior = list(cfg.controller.mpc.sigma_w)
-    return lambda sig: controller.set_params(sigma_w=prior if sig is None else [sig["v_lon"], sig["v_lat"], sig["psi_dot"]])
+    return lambda sig: controller.set_params(sigma_w=prior if sig is None else [sig[k] for k in SIGMA_W_KEYS])
 
 
 def build_loop(cfg: AppConfig, controller: Controller) -> ClosedLoop:

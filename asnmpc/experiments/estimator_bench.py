@@ -16,10 +16,10 @@ import pandas as pd
 from asnmpc.experiments.build import build_controller, build_loop
 from asnmpc.experiments.config import compose_config
 from asnmpc.experiments.executor import run_all
-from asnmpc.sim.disturbance import SIGMA_KEYS
+from asnmpc.sim.disturbance import SIGMA_KEYS, SIGMA_W_KEYS
 
 SIMS = ("paper", "strict")
-TARGET_STATES = ("v_lon", "v_lat", "psi_dot")
+TARGET_STATES = SIGMA_W_KEYS  # the sigmas the SNMPC assumes
 SETTLE_S = 5.0
 TOLERANCE = 0.2
 BASE = ["controller=snmpc", "scenario=accurate", "estimator=innovation"]

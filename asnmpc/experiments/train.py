@@ -18,7 +18,7 @@ from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import write_layout
-from asnmpc.rl.ppo import TRAIN_EXECUTORS, train
+from asnmpc.rl.ppo import check_train_executor, train
 
 EVAL_SEED = 12345
 
@@ -47,8 +47,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
     ``address`` say where the environment workers run; a worker that dies stops the training with a
     ``WorkerLost`` that names the checkpoint to resume from.
     """
-    if executor not in TRAIN_EXECUTORS:
-        raise UserError(f"--executor {executor}: expected one of {', '.join(TRAIN_EXECUTORS)}")
+    check_train_executor(executor)
     if resume is not None:
         resume = Path(resume)
         if not (resume / "config.yaml").is_file() or not (resume / "train.json").is_file():

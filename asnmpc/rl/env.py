@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from asnmpc.rl.spaces import ActionCodec, observation_fields
+from asnmpc.sim.disturbance import SIGMA_W_KEYS
 from asnmpc.sim.simulator import ClosedLoop
 from asnmpc.track.track import Track
 
@@ -86,7 +87,7 @@ class AsnmpcEnv(gym.Env):
         def assume(sig: dict[str, float]) -> None:
             if redraw or self.loop.k == 0:
                 self._factor = np.exp(self.np_random.uniform(lo, hi, 3))
-            told({**sig, **{k: sig[k] * f for k, f in zip(("v_lon", "v_lat", "psi_dot"), self._factor)}})
+            told({**sig, **{k: sig[k] * f for k, f in zip(SIGMA_W_KEYS, self._factor)}})
 
         self.loop.sigma_listener = assume
 

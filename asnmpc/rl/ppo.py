@@ -287,6 +287,12 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     return model
 
 
+def check_train_executor(executor: str) -> None:
+    """A ``UserError`` for an executor that training workers cannot run on."""
+    if executor not in TRAIN_EXECUTORS:
+        raise UserError(f"--executor {executor}: expected one of {', '.join(TRAIN_EXECUTORS)}")
+
+
 def vector_env(factories: list[EnvFactory], executor: str = "local", address: str | None = None, num_cpus: float = 1.0) -> VecEnv:
     """The workers of ``factories``: forked processes here (``local``; one runs in this process), or Ray actors
     (``ray``, on the cluster at ``address``, each reserving ``num_cpus``)."""
@@ -294,8 +300,7 @@ def vector_env(factories: list[EnvFactory], executor: str = "local", address: st
         from asnmpc.rl.ray_vec_env import RayVecEnv
 
         return RayVecEnv(factories, address, num_cpus)
-    if executor != "local":
-        raise UserError(f"--executor {executor}: expected one of {', '.join(TRAIN_EXECUTORS)}")
+    check_train_executor(executor)
     return SubprocVecEnv(factories, start_method="fork") if len(factories) > 1 else DummyVecEnv(factories)
 
 

@@ -16,6 +16,7 @@ from asnmpc.errors import UserError
 from asnmpc.vehicle.model import NX
 
 SIGMA_KEYS = ("xy", "psi", "v_lon", "v_lat", "psi_dot", "delta_f")
+SIGMA_W_KEYS = ("v_lon", "v_lat", "psi_dot")  # the sigmas the SNMPC assumes (its sigma_w), in its order
 # Which state index each sigma key perturbs (xy drives two states).
 STATE_OF = {"xy": (0, 1), "psi": (2,), "v_lon": (3,), "v_lat": (4,), "psi_dot": (5,), "delta_f": (6,)}
 

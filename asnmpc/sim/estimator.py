@@ -33,6 +33,11 @@ def window_lengths(windows: Mapping[str, int]) -> np.ndarray:
     return n
 
 
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """An angle (rad) or a difference of headings wrapped to [-pi, pi)."""
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
 class MovingAverage:
     """Moving average of the last ``n_i`` measurements of each state i (fewer right after ``reset``).
 
@@ -56,5 +61,5 @@ class MovingAverage:
         used = np.minimum(self.n, self._count)
         rows = np.arange(len(self._buf))[:, None] < used[None, :]
         rel = self._buf - z
-        rel[:, _PSI] = (rel[:, _PSI] + np.pi) % (2 * np.pi) - np.pi
+        rel[:, _PSI] = wrap_angle(rel[:, _PSI])
         return z + np.where(rows, rel, 0.0).sum(axis=0) / used

@@ -24,6 +24,7 @@ import numpy as np
 from asnmpc.errors import UserError
 from asnmpc.fastcall import FastCall
 from asnmpc.sim.disturbance import SIGMA_KEYS, STATE_OF
+from asnmpc.sim.estimator import wrap_angle
 from asnmpc.vehicle.model import NU, NX, STATE_NAMES, step_function
 from asnmpc.vehicle.params import VehicleParams
 
@@ -90,7 +91,7 @@ class InnovationEstimator:
     def reset(self) -> None:
         self._n = 0
         self._pending = False
-        self._s = np.full(_NOISY, np.nan)
+        self.sigma_by_key = np.full(len(SIGMA_KEYS), np.nan)
         self._e2_sum = np.zeros(_NOISY)
 
     def predict(self, x0: np.ndarray, u: np.ndarray) -> None:
@@ -105,7 +106,7 @@ class InnovationEstimator:
         if not self._pending:
             return
         e = z[:_NOISY] - self._f.res[0][:_NOISY]
-        e[_PSI] = (e[_PSI] + np.pi) % (2 * np.pi) - np.pi
+        e[_PSI] = wrap_angle(e[_PSI])
         J = self._f.res[1].reshape(NX, NX, order="F")[:_NOISY, :_NOISY]
         i = self._n % self.window
         self._e2[i] = e * e
@@ -114,9 +115,10 @@ class InnovationEstimator:
         self._n += 1
         self._pending = False
         used = min(self._n, self.window)
-        if self._n >= self.warmup:
+        if self.ready:
             rhs = self._e2[:used].mean(axis=0) - self._m2
-            self._s = np.maximum(np.linalg.solve(np.eye(_NOISY) + self._jj[:used].mean(axis=0), rhs), 0.0)
+            s = np.maximum(np.linalg.solve(np.eye(_NOISY) + self._jj[:used].mean(axis=0), rhs), 0.0)
+            self.sigma_by_key = np.sqrt([np.mean(s[list(STATE_OF[k])]) for k in SIGMA_KEYS])
 
     def innovation_rms(self) -> dict[str, float]:
         """The RMS innovation of each noisy state since ``reset`` (SI units): on a noise-free run, the
@@ -129,5 +131,6 @@ class InnovationEstimator:
         return self._n >= self.warmup
 
     def sigma(self) -> dict[str, float]:
-        """The estimated standard deviations by ``SIGMA_KEYS`` (xy: the root mean of x and y's variances); NaN before ``ready``."""
-        return {k: float(np.sqrt(np.mean(self._s[list(STATE_OF[k])]))) for k in SIGMA_KEYS}
+        """The estimated standard deviations by ``SIGMA_KEYS`` (xy: the root mean of x and y's variances); NaN
+        before ``ready``. ``sigma_by_key`` holds them as an array, in ``SIGMA_KEYS`` order."""
+        return dict(zip(SIGMA_KEYS, map(float, self.sigma_by_key)))

@@ -222,7 +222,7 @@ class ClosedLoop:
             u, info = self.controller.step(x_est, ref)
             x_plant, u_plant = self.actuation.apply(x, u, x_est)
             if self.sigma_estimator is not None:
-                self._sigma_est[k] = list(self.sigma_estimator.sigma().values())
+                self._sigma_est[k] = self.sigma_estimator.sigma_by_key
                 self.sigma_estimator.predict(*self.actuation.apply(self.x_meas, u, x_est))  # the plant's step as measured
             # Log the state at t with the input applied from t.
             proj = self._proj
