@@ -124,3 +124,19 @@ def test_bench_quality_meets_the_authors_loop_targets(shared_dir, tmp_path):
     assert table.loc["quality", "max_abs_e_lat_m"] <= 0.80 and table.loc["quality", "rms_e_lat_m"] <= 0.25
     assert (table.failed_calls == 0).all()
     assert json.loads((folder / "robustification.json").read_text())["met"]
+
+
+def test_the_help_names_every_controller_and_the_ablation_defaults():
+    from typer.testing import CliRunner
+
+    from asnmpc.cli import app
+    from asnmpc.experiments.ablate import CONTROLLERS as ABLATE_DEFAULTS
+    from asnmpc.experiments.jobs import CONTROLLERS
+
+    def option_help(command: str) -> str:
+        out = CliRunner().invoke(app, [command, "--help"], env={"COLUMNS": "400"}).output
+        return " ".join(line.strip(" │") for line in out.splitlines() if "--controller" in line)
+
+    named = set(option_help("eval").replace(",", " ").split())
+    assert set(CONTROLLERS) <= named
+    assert f"(default: {', '.join(ABLATE_DEFAULTS)})" in option_help("ablate")

@@ -290,3 +290,52 @@ def test_training_under_wrong_assumptions_scales_the_true_sigmas(redraw):
     assert not np.allclose(factors[0, 0], factors[1, 0])  # a new draw each episode
     steps_alike = np.allclose(factors[:, 0], factors[:, 2])
     assert steps_alike == (redraw == "episode")  # the 0.5 s periods re-draw within an episode's steps
+
+
+class _FailsAtStep(gym.Wrapper):
+    """An environment that raises on its ``k``-th step, as a worker that dies mid-rollout."""
+
+    def __init__(self, env: gym.Env, k: int) -> None:
+        super().__init__(env)
+        self.k = k
+
+    def step(self, action):
+        self.k -= 1
+        if self.k == 0:
+            raise RuntimeError("worker died")
+        return self.env.step(action)
+
+
+def test_a_training_that_fails_stops_its_progress_bar(tmp_path):
+    """A rich progress bar left running after an error is stopped at interpreter exit, where that can hang."""
+    import threading
+
+    from rich.live import _RefreshThread
+
+    from asnmpc.experiments.train import ppo_kwargs
+    from asnmpc.rl.ppo import train
+
+    cfg, _ = compose_config(rl_overrides(TINY))
+    with pytest.raises(RuntimeError, match="worker died"):
+        train(tmp_path, lambda: _FailsAtStep(build_env(cfg), 6), 1, 32, ppo_kwargs(cfg), 0, 8, 0, show=True)
+    assert json.loads((tmp_path / "checkpoints" / "state.json").read_text())["num_timesteps"] == 0  # it stopped in the first rollout
+    assert not [t for t in threading.enumerate() if isinstance(t, _RefreshThread) and t.is_alive()]
+
+
+def test_a_training_can_start_from_a_shipped_agent(tmp_path):
+    """``ppo.init_policy=both`` starts from the agent's weights: with a zero learning rate they stay its weights."""
+    from stable_baselines3 import PPO
+
+    from asnmpc.experiments.jobs import shipped_policy
+
+    quick = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.eval_every=0", "sim.duration_s=5", "rl.time_limit_s=3"]
+    r = _train(tmp_path, "--steps", "8", *quick, "ppo.learning_rate=0", "ppo.init_policy=both", f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "train").iterdir()
+    start, after = (PPO.load(str(f), device="cpu").policy.state_dict() for f in (shipped_policy("both"), folder / "policy.zip"))
+    assert start.keys() == after.keys()
+    for key, val in start.items():
+        assert torch.equal(after[key], val), key
+    r = _train(tmp_path / "train", "--steps", "8", *quick, "ppo.init_policy=nosuch", f"paths.runs_dir={tmp_path / 'bad'}")
+    assert r.returncode == 2 and r.stderr.startswith("error: ppo.init_policy=nosuch: no such agent or policy file")
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()

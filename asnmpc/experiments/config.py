@@ -110,6 +110,9 @@ class PpoConfig:
     # that exploration starts at the static SNMPC. Measured (both, 8,192 steps, 3 evaluation seeds): 1.42 m
     # with 2, 2.48 m with 0 (sSNMPC 1.425 m).
     init_logit: float = 2.0
+    # Start a new training from this policy's weights instead (a shipped agent's name, e.g. both, or a
+    # policy .zip with the environment's layout and ppo.net_arch); its optimizer starts afresh. Empty: none.
+    init_policy: str = ""
 
 
 @dataclass

@@ -11,13 +11,13 @@ from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError, WorkerLost
-from asnmpc.experiments.agents import policy_files
+from asnmpc.experiments.agents import AGENTS_DIR, policy_files
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
-from asnmpc.rl.policy import write_layout
+from asnmpc.rl.policy import load_policy, write_layout
 from asnmpc.rl.ppo import check_train_executor, train
 
 EVAL_SEED = 12345
@@ -30,6 +30,20 @@ def ppo_kwargs(cfg: AppConfig) -> dict:
         "gamma": p.gamma, "gae_lambda": p.gae_lambda, "clip_range": p.clip_range, "ent_coef": p.ent_coef,
         "policy_kwargs": {"net_arch": list(p.net_arch)},
     }
+
+
+def initial_policy(init_policy: str, layout: dict, net_arch: list[int]) -> dict:
+    """The parameters of the policy that ``ppo.init_policy`` names (a shipped agent, e.g. ``both``, or a policy
+    file), once its layout and hidden layers ``net_arch`` are those of the training."""
+    path = AGENTS_DIR / init_policy / "policy.zip" if (AGENTS_DIR / init_policy).is_dir() else Path(init_policy)
+    if not path.is_file():
+        raise UserError(f"ppo.init_policy={init_policy}: no such agent or policy file (agents: "
+                        f"{', '.join(sorted(d.name for d in AGENTS_DIR.iterdir() if d.is_dir()))})")
+    model = load_policy(path, layout)
+    if list(model.policy_kwargs.get("net_arch", [])) != list(net_arch):
+        raise UserError(f"ppo.init_policy={init_policy}: its hidden layers are {model.policy_kwargs.get('net_arch')}, "
+                        f"expected ppo.net_arch {list(net_arch)}")
+    return model.policy.state_dict()
 
 
 def whole_rollouts(total_steps: int, n_steps: int, n_envs: int) -> int:
@@ -85,6 +99,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
     target = whole_rollouts(p.total_steps, p.n_steps, n_envs)
     if target != p.total_steps:
         say(f"training {target} steps: {p.total_steps} rounded up to whole rollouts of {p.n_steps} steps x {n_envs} worker(s)")
+    init_params = initial_policy(p.init_policy, probe.layout(), p.net_arch) if resume is None and p.init_policy else None
     if folder is None:
         folder = persistent_run_folder(runs_root(cfg), "train", Path(cfg.track.name).stem, cfg.adapt.mode, cfg.tag)
         write_provenance(folder, to_yaml(node), overrides, collect_meta({"seed": cfg.seed, "eval_seed": EVAL_SEED}, sys.argv))
@@ -92,11 +107,11 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
     make_env = functools.partial(build_env, cfg)
     eval_cfg = evaluation_config(cfg)
-    init = probe.codec.logit_offsets(p.init_logit) if resume is None and p.init_logit != 0.0 else None
+    init = probe.codec.logit_offsets(p.init_logit) if resume is None and init_params is None and p.init_logit != 0.0 else None
     try:
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show,
-              init_logits=init, early_stop_penalty_m=p.eval_early_stop_penalty_m, say=say,
+              init_logits=init, init_params=init_params, early_stop_penalty_m=p.eval_early_stop_penalty_m, say=say,
               executor=executor, address=address, **dict(zip(("best_name", "final_name"), policy_files(folder))))
     except WorkerLost as e:
         steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]

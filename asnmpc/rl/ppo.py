@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, ProgressBarCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
@@ -217,13 +217,14 @@ def _rewind_logs(folder: Path, state: dict) -> None:
 
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
           checkpoint_every: int, eval_every: int, make_eval_env: EnvFactory | None = None, eval_episodes: int = 1,
-          eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None,
+          eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
           early_stop_penalty_m: float = 10.0, say: Callable[[str], None] = print, best_name: str = "best.zip",
           final_name: str = "policy.zip", executor: str = "local", address: str | None = None) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
     evaluation's policy as ``best_name``.
 
-    ``init_logits`` is added to the bias of a new policy's action head (see ``ActionCodec.logit_offsets``).
+    ``init_logits`` is added to the bias of a new policy's action head (see ``ActionCodec.logit_offsets``);
+    ``init_params`` (a policy's ``state_dict``) replaces a new policy's parameters.
     ``checkpoint_every`` and ``eval_every`` count environment steps over all ``n_envs`` workers; an
     evaluation runs ``eval_episodes`` deterministic episodes of ``make_eval_env``, one worker each, from
     ``eval_seed`` (see ``SeededEval``). Every rollout starts with fresh episodes (``FreshEpisodes``), so a
@@ -260,6 +261,8 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         model = PPO.load(str(last), env=vec, device="cpu")
     else:
         model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
+        if init_params is not None:
+            model.policy.load_state_dict(init_params)
         if init_logits is not None:
             with torch.no_grad():
                 model.policy.action_net.bias += torch.as_tensor(init_logits, dtype=model.policy.action_net.bias.dtype)
@@ -272,19 +275,36 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         evaluators = vector_env([worker(make_eval_env) for _ in range(eval_episodes)], executor, address, num_cpus=0.0)
         eval_vec = VecMonitor(evaluators)  # wrapped like the training env (SB3's EvalCallback warns on a mismatch); logs to no file
         callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, early_stop_penalty_m, best_name))
+    bar = ClosingProgressBar() if show else None
+    if bar is not None:
+        callbacks.append(bar)  # last, where SB3's progress_bar=True puts it
     remaining = total_steps - model.num_timesteps
     if state is not None:
         set_rng_state(state["rng"])  # after the load, which re-seeds them
     try:
         if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False, progress_bar=show)
+            model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False)
         checkpoint.save()
         save_model_atomic(model, folder / final_name)
     finally:
+        if bar is not None:
+            bar.close()
         vec.close()
         if eval_vec is not None:
             eval_vec.close()
     return model
+
+
+class ClosingProgressBar(ProgressBarCallback):
+    """SB3's progress bar, which ``close`` stops also when the training ends on an error (a dead worker, Ctrl-C).
+
+    SB3 closes it only at a normal end; left open, its rich display is stopped by the garbage collector at
+    interpreter exit, where joining its refresh thread can hang the process after the error line.
+    """
+
+    def close(self) -> None:
+        if hasattr(self, "pbar"):
+            self.pbar.close()  # idempotent
 
 
 def check_train_executor(executor: str) -> None:
