@@ -175,7 +175,7 @@ def test_layout_mismatch_is_a_clear_error(tmp_path):
 
 
 def test_shipped_agent_matches_the_environment_layout():
-    from asnmpc.experiments.jobs import shipped_policy
+    from asnmpc.experiments.agents import shipped_policy
     from asnmpc.rl.policy import load_policy
 
     cfg, _ = compose_config(rl_overrides([]))
@@ -326,7 +326,7 @@ def test_a_training_can_start_from_a_shipped_agent(tmp_path):
     """``ppo.init_policy=both`` starts from the agent's weights: with a zero learning rate they stay its weights."""
     from stable_baselines3 import PPO
 
-    from asnmpc.experiments.jobs import shipped_policy
+    from asnmpc.experiments.agents import shipped_policy
 
     quick = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.eval_every=0", "sim.duration_s=5", "rl.time_limit_s=3"]
     r = _train(tmp_path, "--steps", "8", *quick, "ppo.learning_rate=0", "ppo.init_policy=both", f"paths.runs_dir={tmp_path}")

@@ -18,6 +18,11 @@ RECORD = ("config.yaml", "overrides.yaml", "meta.json", "train.json", LAYOUT, "e
           "learning_curve.png", "checkpoints/last.zip", "checkpoints/state.json")
 
 
+def shipped_policy(name: str) -> Path:
+    """The policy file of the shipped agent ``name`` (``asnmpc/agents/<name>/policy.zip``)."""
+    return AGENTS_DIR / name / "policy.zip"
+
+
 def policy_files(folder: Path) -> tuple[str, str]:
     """(best, final) policy file names of a training folder: ``best.zip`` and ``policy.zip`` in a run
     folder, ``policy.zip`` (what ``eval`` loads) and ``final.zip`` in a shipped agent's folder."""

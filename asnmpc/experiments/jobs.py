@@ -15,7 +15,7 @@ import numpy as np
 
 from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
-from asnmpc.experiments.agents import AGENTS_DIR
+from asnmpc.experiments.agents import shipped_policy
 from asnmpc.experiments.build import build_controller, build_loop, build_track
 from asnmpc.experiments.config import check_effective, compose_config, to_yaml
 from asnmpc.experiments.env_factory import build_env, evaluation_config
@@ -48,10 +48,6 @@ class Job:
     @property
     def key(self) -> str:
         return f"{self.controller}__{self.scenario}__{Path(self.track).stem}__s{self.seed}"
-
-
-def shipped_policy(mode: str) -> Path:
-    return AGENTS_DIR / mode / "policy.zip"
 
 
 def scenarios() -> list[str]:

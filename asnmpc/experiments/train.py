@@ -11,7 +11,7 @@ from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError, WorkerLost
-from asnmpc.experiments.agents import AGENTS_DIR, policy_files
+from asnmpc.experiments.agents import AGENTS_DIR, policy_files, shipped_policy
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.analysis.plots import learning_curve
@@ -35,7 +35,7 @@ def ppo_kwargs(cfg: AppConfig) -> dict:
 def initial_policy(init_policy: str, layout: dict, net_arch: list[int]) -> dict:
     """The parameters of the policy that ``ppo.init_policy`` names (a shipped agent, e.g. ``both``, or a policy
     file), once its layout and hidden layers ``net_arch`` are those of the training."""
-    path = AGENTS_DIR / init_policy / "policy.zip" if (AGENTS_DIR / init_policy).is_dir() else Path(init_policy)
+    path = shipped_policy(init_policy) if (AGENTS_DIR / init_policy).is_dir() else Path(init_policy)
     if not path.is_file():
         raise UserError(f"ppo.init_policy={init_policy}: no such agent or policy file (agents: "
                         f"{', '.join(sorted(d.name for d in AGENTS_DIR.iterdir() if d.is_dir()))})")
