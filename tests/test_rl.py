@@ -138,12 +138,14 @@ def test_short_training_writes_a_loadable_policy_and_resume_continues(tmp_path):
     for f in ("policy.zip", "best.zip", "layout.json", "config.yaml", "meta.json", "checkpoints/last.zip", "eval.csv", "logs/progress.csv", "learning_curve.png"):
         assert (folder / f).is_file(), f
     assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 16
+    assert pd.read_csv(folder / "eval.csv")["num_timesteps"].tolist() == [0, 16]  # the starting policy first
     episodes_before = pd.read_csv(folder / "monitor.monitor.csv", skiprows=1)
     r = _train(tmp_path, "--resume", str(folder), "--steps", "32")
     assert r.returncode == 0, r.stderr
     assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 32
     progress = pd.read_csv(folder / "logs" / "progress.csv")
     assert progress["time/total_timesteps"].max() == 32
+    assert pd.read_csv(folder / "eval.csv")["num_timesteps"].tolist() == [0, 16, 32]  # a resumed run does not start with one
     # The resumed run keeps the earlier logs: its episodes are appended, the earlier progress rows kept aside.
     episodes_after = pd.read_csv(folder / "monitor.monitor.csv", skiprows=1)
     assert len(episodes_before) > 0 and len(episodes_after) > len(episodes_before)
@@ -323,19 +325,26 @@ def test_a_training_that_fails_stops_its_progress_bar(tmp_path):
 
 
 def test_a_training_can_start_from_a_shipped_agent(tmp_path):
-    """``ppo.init_policy=both`` starts from the agent's weights: with a zero learning rate they stay its weights."""
+    """``ppo.init_policy=both`` starts from the agent's weights: with a zero learning rate they stay its weights,
+    and the starting policy, evaluated before the first step, stays the best as no later one beats it."""
     from stable_baselines3 import PPO
 
     from asnmpc.experiments.agents import shipped_policy
 
-    quick = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.eval_every=0", "sim.duration_s=5", "rl.time_limit_s=3"]
-    r = _train(tmp_path, "--steps", "8", *quick, "ppo.learning_rate=0", "ppo.init_policy=both", f"paths.runs_dir={tmp_path}")
+    quick = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "sim.duration_s=5", "rl.time_limit_s=3"]
+    r = _train(tmp_path, "--steps", "8", *quick, "ppo.eval_every=8", "ppo.eval_episodes=1", "ppo.learning_rate=0", "ppo.init_policy=both",
+               f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
     (folder,) = (tmp_path / "train").iterdir()
-    start, after = (PPO.load(str(f), device="cpu").policy.state_dict() for f in (shipped_policy("both"), folder / "policy.zip"))
-    assert start.keys() == after.keys()
-    for key, val in start.items():
-        assert torch.equal(after[key], val), key
+    start = PPO.load(str(shipped_policy("both")), device="cpu").policy.state_dict()
+    for policy in ("policy.zip", "best.zip"):
+        after = PPO.load(str(folder / policy), device="cpu").policy.state_dict()
+        assert start.keys() == after.keys()
+        for key, val in start.items():
+            assert torch.equal(after[key], val), (policy, key)
+    scores = pd.read_csv(folder / "eval.csv")
+    assert scores["num_timesteps"].tolist() == [0, 8] and scores["score"].nunique() == 1
+    assert json.loads((folder / "eval.json").read_text())["num_timesteps"] == 0
     r = _train(tmp_path / "train", "--steps", "8", *quick, "ppo.init_policy=nosuch", f"paths.runs_dir={tmp_path / 'bad'}")
     assert r.returncode == 2 and r.stderr.startswith("error: ppo.init_policy=nosuch: no such agent or policy file")
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()

@@ -4,8 +4,8 @@ Policy network: SB3's MlpPolicy, two tanh layers (``ppo.net_arch``, default 64 x
 the value function, on the normalised observation. SB3's callbacks do the bookkeeping: fresh episodes at
 every rollout start (``FreshEpisodes``), so that the checkpoint taken there (``checkpoints/last.zip``,
 written atomically at least every ``ppo.checkpoint_every`` steps) holds the whole training state and
-``resume`` continues it exactly; an evaluation on fixed seeds every ``ppo.eval_every`` steps (the best is
-``best.zip``) and the progress bar. SB3's ``CheckpointCallback`` saves within a rollout, where the
+``resume`` continues it exactly; an evaluation on fixed seeds before the first step and every
+``ppo.eval_every`` steps (the best is ``best.zip``) and the progress bar. SB3's ``CheckpointCallback`` saves within a rollout, where the
 environments' state would be lost.
 """
 
@@ -141,6 +141,8 @@ class SeededEval(EvalCallback):
     ``early_stop_penalty_m`` for an episode that ended before its time (off the track, a NaN). A row goes
     to ``eval.csv``; a new lowest score is saved atomically as ``best.zip`` and kept in ``eval.json``, so
     the best survives a resume. One episode's return picked worse policies: max |e_lat| varies a lot by seed.
+    A new training is evaluated before its first step too: its first row scores the starting policy, which
+    stays ``best.zip`` until a later one beats it.
     """
 
     def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, early_stop_penalty_m: float,
@@ -163,6 +165,8 @@ class SeededEval(EvalCallback):
     def _on_training_start(self) -> None:
         # Count calls from the step counter, so that a resumed training evaluates at the same steps.
         self.n_calls = self.num_timesteps // self.training_env.num_envs
+        if self.num_timesteps == 0:
+            self._on_step()
 
     def _on_step(self) -> bool:
         due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
