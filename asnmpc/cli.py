@@ -173,23 +173,29 @@ def eval_(
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address (default: start a local Ray)."),
     resume: Optional[Path] = typer.Option(None, help="Finish an interrupted eval folder (skips finished jobs); the same options."),
+    reference: Optional[str] = typer.Option(None, help="The controller the gains and violation differences are paired against (one of --controller; default: ssnmpc)."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
-    """Compare controllers over seeds: runs.csv, summary.csv (gain over ssnmpc), plots."""
+    """Compare controllers over seeds: runs.csv, summary.csv (gain over ssnmpc or --reference), plots."""
     from asnmpc.experiments.evaluate import evaluate, open_study, plan, study_label
     from asnmpc.experiments.jobs import validate
 
     base = list(overrides or [])
+    if reference is not None and reference not in controller:
+        raise UserError(f"--reference {reference}: expected one of the controllers evaluated ({', '.join(controller)})")
+    reference = reference or "ssnmpc"
     jobs = plan(controller, scenario, track, seeds, str(policy) if policy else None)
     spec = {"controllers": list(controller), "scenarios": list(scenario), "tracks": list(track), "seeds": list(range(seeds)),
             "policy": str(policy) if policy else None, "executor": executor}
     resumed = open_study("eval", base, spec, study_label(jobs), resume) if resume is not None else None  # checks only
     validate(jobs, base)
     folder = resumed or open_study("eval", base, spec, study_label(jobs), None)
-    runs, summary = evaluate(jobs, base, folder, executor, workers, address)
+    runs, summary = evaluate(jobs, base, folder, executor, workers, address, reference=reference)
     cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "max_abs_e_lat_m_ci95", "rms_e_lat_m", "infeasible_calls",
-            "constraint_violations", "laps_completed", "early_stops", "improvement_max_e_lat_pct"]
-    console.print(_table("eval: mean over seeds (ci95 = half-width); improvement in max |e_lat| over ssnmpc [%]", summary[cols].to_dict("records")))
+            "constraint_violations", "laps_completed", "early_stops", "improvement_max_e_lat_pct", "improvement_ci_lo", "improvement_ci_hi",
+            "violations_diff"]
+    console.print(_table(f"eval: mean over seeds (ci95 = half-width); improvement in max |e_lat| over {reference} [%] with its paired "
+                         f"95 % interval; violations per run minus {reference}'s", summary[cols].to_dict("records")))
     if (folder / "recovery.csv").is_file():
         import pandas as pd
 

@@ -98,6 +98,7 @@ CASES = [
     (["ablate", "--study", "everything"], "--study"),
     (["eval", "--executor", "dask", "--track", "oval", "--controller", "nmpc", "--seeds", "1", "sim.duration_s=0.1"], "executor"),
     (["eval", "--controller", "pid"], "unknown controller 'pid'"),
+    (["eval", "--controller", "ssnmpc", "--reference", "asnmpc"], "--reference asnmpc: expected one of the controllers"),
     (["eval", "--scenario", "stormy"], "unknown scenario 'stormy'"),
 ]
 

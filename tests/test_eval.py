@@ -81,12 +81,35 @@ def test_recovery_of_the_inaccurate_assumptions_loss():
 def test_summary_gain_is_paired_by_seed():
     runs = pd.DataFrame([
         {"controller": c, "scenario": "accurate", "track": "x", "seed": s, "max_abs_e_lat_m": v, "rms_e_lat_m": 0.1, "p95_abs_e_lat_m": 0.1,
-         "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": 0, "solve_ms_mean": 1.0, "solve_ms_p99": 2.0,
+         "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": n, "solve_ms_mean": 1.0, "solve_ms_p99": 2.0,
          "lap_completed": True, "lap_time_s": 100.0, "stop_reason": "duration"}
-        for c, vals in (("ssnmpc", [1.0, 2.0]), ("asnmpc", [0.5, 1.0, 100.0])) for s, v in enumerate(vals)])
+        for c, vals, viol in (("ssnmpc", [1.0, 2.0], [3, 5]), ("asnmpc", [0.5, 1.0, 100.0], [4, 9, 1000]))
+        for s, (v, n) in enumerate(zip(vals, viol))])
     sm = summarize(runs).set_index("controller")  # asnmpc's seed 2 has no ssnmpc partner: it must not count
     assert sm.loc["asnmpc", "improvement_max_e_lat_pct"] == pytest.approx(50.0)
-    assert np.isnan(sm.loc["ssnmpc", "improvement_max_e_lat_pct"])
+    assert sm.loc["asnmpc", "violations_diff"] == pytest.approx(2.5)  # (1 + 4) / 2 more per run
+    assert (sm.loc["asnmpc", "violations_diff_ci_lo"], sm.loc["asnmpc", "violations_diff_ci_hi"]) == pytest.approx((1.0, 4.0))
+    assert np.isnan(sm.loc["ssnmpc", "improvement_max_e_lat_pct"]) and np.isnan(sm.loc["ssnmpc", "violations_diff"])
+    # Against another reference the same pairs give the opposite difference and the gain of its means.
+    sm = summarize(runs, reference="asnmpc").set_index("controller")
+    assert sm.loc["ssnmpc", "improvement_max_e_lat_pct"] == pytest.approx(-100.0) and sm.loc["ssnmpc", "violations_diff"] == pytest.approx(-2.5)
+    assert set(sm["reference"]) == {"asnmpc"} and np.isnan(sm.loc["asnmpc", "improvement_max_e_lat_pct"])
+
+
+def test_paired_difference_interval_holds_the_mean_difference():
+    """Over random paired samples the interval contains the mean difference, and its width is the normal
+    theory's of the differences (paired), far below that of two independent samples of sd 3."""
+    from asnmpc.analysis.tables import paired_difference
+
+    rng = np.random.default_rng(3)
+    for n in (10, 200):
+        base = rng.normal(10, 3, n)
+        other = base + 1.0 + rng.normal(0, 0.5, n)  # paired: the seed's shared part cancels
+        d, lo, hi = paired_difference(base, other)
+        assert d == pytest.approx(np.mean(other - base)) and lo < d < hi
+    normal = 2 * 1.96 * np.std(other - base, ddof=1) / np.sqrt(n)
+    assert hi - lo == pytest.approx(normal, rel=0.15) and hi - lo < 0.2 * 2 * 1.96 * np.sqrt(2) * 3 / np.sqrt(n)
+    assert lo < 1.0 < hi
 
 
 @pytest.fixture(scope="module")

@@ -47,27 +47,42 @@ def paired_interval(samples: tuple[np.ndarray, ...], statistic, n: int = 5000, s
     return float(ci.low), float(ci.high)
 
 
+def _paired(base: np.ndarray, other: np.ndarray, statistic, n: int, seed: int) -> tuple[float, float, float]:
+    """``statistic(base, other)`` over paired seeds and its ``paired_interval`` (nan for one seed)."""
+    base, other = np.asarray(base, float), np.asarray(other, float)
+    value = float(statistic(base, other))
+    if len(base) < 2:
+        return value, float("nan"), float("nan")
+    return (value, *paired_interval((base, other), statistic, n, seed))
+
+
+def _gain(b: np.ndarray, o: np.ndarray, axis: int = -1) -> np.ndarray:
+    mb = b.mean(axis=axis)
+    return 100.0 * (mb - o.mean(axis=axis)) / mb
+
+
+def _difference(b: np.ndarray, o: np.ndarray, axis: int = -1) -> np.ndarray:
+    return o.mean(axis=axis) - b.mean(axis=axis)
+
+
 def paired_bootstrap(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: int = 0) -> tuple[float, float, float]:
     """Improvement of ``other`` over ``base`` in % of the mean (positive = smaller), with a paired
     bootstrap 95 % percentile interval over seeds (``paired_interval``)."""
-    base, other = np.asarray(base, float), np.asarray(other, float)
+    return _paired(base, other, _gain, n, seed)
 
-    def gain(b: np.ndarray, o: np.ndarray, axis: int = -1) -> np.ndarray:
-        mb = b.mean(axis=axis)
-        return 100.0 * (mb - o.mean(axis=axis)) / mb
 
-    value = float(gain(base, other))
-    if len(base) < 2:
-        return value, float("nan"), float("nan")
-    return (value, *paired_interval((base, other), gain, n, seed))
+def paired_difference(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: int = 0) -> tuple[float, float, float]:
+    """Mean of ``other - base`` over seeds, with its paired bootstrap 95 % percentile interval."""
+    return _paired(base, other, _difference, n, seed)
 
 
 def summarize(runs: pd.DataFrame, reference: str = "ssnmpc") -> pd.DataFrame:
     """Aggregate per (controller, scenario, track): mean and CI of each metric, completed laps, stops,
-    and the paired improvement in max |e_lat| over ``reference`` (seeds both have)."""
+    and, paired by seed against ``reference`` (seeds both have), the improvement in max |e_lat| (%) and
+    the difference in true-h violations per run (this controller's minus the reference's)."""
     out = []
     for (c, sc, tr), g in runs.groupby(["controller", "scenario", "track"], sort=True):
-        row = {"controller": c, "scenario": sc, "track": tr, "seeds": len(g)}
+        row = {"controller": c, "scenario": sc, "track": tr, "seeds": len(g), "reference": reference}
         for m in METRICS:
             mean, ci = mean_ci(g[m].to_numpy(dtype=float))
             row[m] = mean
@@ -75,12 +90,13 @@ def summarize(runs: pd.DataFrame, reference: str = "ssnmpc") -> pd.DataFrame:
         row["laps_completed"] = int(g["lap_completed"].sum())
         row["early_stops"] = ";".join(sorted(set(g.loc[g["stop_reason"] != "duration", "stop_reason"]))) or ""
         ref = runs[(runs.controller == reference) & (runs.scenario == sc) & (runs.track == tr)]
-        paired = g.merge(ref[["seed", "max_abs_e_lat_m"]], on="seed", suffixes=("", "_ref"))
+        paired = g.merge(ref[["seed", "max_abs_e_lat_m", "constraint_violations"]], on="seed", suffixes=("", "_ref"))
+        gain = diff = (np.nan, np.nan, np.nan)
         if len(paired) and c != reference:
-            gain, lo, hi = paired_bootstrap(paired["max_abs_e_lat_m_ref"].to_numpy(), paired["max_abs_e_lat_m"].to_numpy())
-            row.update({"improvement_max_e_lat_pct": gain, "improvement_ci_lo": lo, "improvement_ci_hi": hi})
-        else:
-            row.update({"improvement_max_e_lat_pct": np.nan, "improvement_ci_lo": np.nan, "improvement_ci_hi": np.nan})
+            gain = paired_bootstrap(paired["max_abs_e_lat_m_ref"].to_numpy(), paired["max_abs_e_lat_m"].to_numpy())
+            diff = paired_difference(paired["constraint_violations_ref"].to_numpy(), paired["constraint_violations"].to_numpy())
+        row.update(zip(("improvement_max_e_lat_pct", "improvement_ci_lo", "improvement_ci_hi"), gain))
+        row.update(zip(("violations_diff", "violations_diff_ci_lo", "violations_diff_ci_hi"), diff))
         out.append(row)
     return pd.DataFrame(out)
 

@@ -44,9 +44,10 @@ def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, worke
             bar.advance(task)
 
 
-def write_tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+def write_tables(folder: Path, reference: str = "ssnmpc") -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``runs.csv``, ``summary.csv`` (gains paired against ``reference``) and, with an ``-est`` controller, ``recovery.csv``."""
     runs = collect_runs(folder / "jobs")
-    summary = summarize(runs)
+    summary = summarize(runs, reference)
     write_atomic(folder / "runs.csv", lambda p: runs.to_csv(p, index=False))
     write_atomic(folder / "summary.csv", lambda p: summary.to_csv(p, index=False))
     rec = recovery(runs)
@@ -123,10 +124,10 @@ def study_label(jobs: list[Job]) -> str:
 
 
 def evaluate(jobs: list[Job], base: list[str], folder: Path, executor: str, workers: int | None, address: str | None,
-             show: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Run the jobs not yet finished in ``folder``, then write its tables and plots."""
+             show: bool = True, reference: str = "ssnmpc") -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Run the jobs not yet finished in ``folder``, then write its tables (gains over ``reference``) and plots."""
     folder.mkdir(parents=True, exist_ok=True)
     execute(jobs, base, folder, executor, workers, address, show)
-    runs, summary = write_tables(folder)
+    runs, summary = write_tables(folder, reference)
     draw(folder, runs, base)
     return runs, summary
