@@ -112,6 +112,27 @@ def test_paired_difference_interval_holds_the_mean_difference():
     assert lo < 1.0 < hi
 
 
+def test_the_report_judges_the_robust_agent_against_the_standard_one(tmp_path):
+    """Synthetic runs: the robust agent tracks 10 % closer under `inaccurate` with 3 fewer violations per run,
+    on each seed; the section gives exactly that, and it is absent when the robust agent did not run."""
+    from asnmpc.analysis.report import write_report
+
+    def run(c, sc, s, e, v):
+        return {"controller": c, "scenario": sc, "track": "monteblanco", "seed": s, "max_abs_e_lat_m": e, "rms_e_lat_m": 0.1,
+                "p95_abs_e_lat_m": 0.1, "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": v, "solve_ms_mean": 1.0,
+                "solve_ms_p99": 2.0, "lap_completed": True, "lap_time_s": 100.0, "stop_reason": "duration", "duration_s": 110.0}
+
+    e = [1.0, 1.5, 2.0, 1.2]
+    runs = pd.DataFrame([run("asnmpc", "inaccurate", s, x, 10 + s) for s, x in enumerate(e)]
+                        + [run("asnmpc-robust", "inaccurate", s, 0.9 * x, 7 + s) for s, x in enumerate(e)])
+    (tmp_path / "plots").mkdir()
+    report = write_report(tmp_path, runs, summarize(runs)).read_text()
+    assert "against the standard agent" in report
+    assert "| inaccurate | monteblanco | 4 | 1.425, 1.282 | 10.0 % [10.0, 10.0] | 11.5, 8.5 | -3.0 [-3.0, -3.0] |" in report
+    alone = runs[runs.controller == "asnmpc"]
+    assert "against the standard agent" not in write_report(tmp_path, alone, summarize(alone)).read_text()
+
+
 @pytest.fixture(scope="module")
 def eval_folder(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval")

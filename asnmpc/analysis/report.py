@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from asnmpc.analysis.tables import paired_bootstrap
+from asnmpc.analysis.tables import paired_bootstrap, summarize
 
 # (claim, paper value in %), as stated in the paper's Section V.
 PAPER = {
@@ -52,6 +52,32 @@ def _fmt(x) -> str:
     v, lo, hi = x
     ci = "" if np.isnan(lo) else f" [{lo:.1f}, {hi:.1f}]"
     return f"{v:.1f} %{ci}"
+
+
+ROBUST, STANDARD = "asnmpc-robust", "asnmpc"  # the agent trained under wrong assumptions, and the one it is judged against
+
+
+def _robust_section(runs: pd.DataFrame) -> list[str]:
+    """Markdown lines: the robust agent against the standard one, per scenario and track, on tracking and
+    constraints (paired by seed); none when the study ran only one of them."""
+    pair = runs[runs.controller.isin([STANDARD, ROBUST])]
+    if set(pair.controller) != {STANDARD, ROBUST}:
+        return []
+    vs = summarize(pair, reference=STANDARD).set_index(["controller", "scenario", "track"])
+    lines = ["", f"## The agent trained under wrong assumptions (`{ROBUST}`) against the standard agent (`{STANDARD}`)", "",
+             "Paired by seed: the gain in mean max |e_lat| (positive = the robust agent tracks closer) and the difference in true-h",
+             "violations per run (negative = fewer), each with its bootstrap 95 % interval.", "",
+             f"| scenario | track | seeds | max abs e_lat (m): {STANDARD}, {ROBUST} | gain | violations per run: {STANDARD}, {ROBUST} | difference |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for (c, sc, tr), r in vs.iterrows():
+        if c != ROBUST:
+            continue
+        std = vs.loc[(STANDARD, sc, tr)]
+        gain = (r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi)
+        ci = "" if np.isnan(r.violations_diff_ci_lo) else f" [{r.violations_diff_ci_lo:.1f}, {r.violations_diff_ci_hi:.1f}]"
+        lines.append(f"| {sc} | {tr} | {r.seeds} | {std.max_abs_e_lat_m:.3f}, {r.max_abs_e_lat_m:.3f} | {_fmt(gain)} | "
+                     f"{std.constraint_violations:.1f}, {r.constraint_violations:.1f} | {r.violations_diff:+.1f}{ci} |")
+    return lines
 
 
 def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned: dict[str, tuple[float, int]] | None = None,
@@ -111,6 +137,7 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned:
         for _, r in pareto[pareto.kind != "static grid"].iterrows():
             lines.append(f"| {r.controller} | {r.constraint_violations:.1f} ± {np.nan_to_num(r.constraint_violations_ci95):.1f} | "
                          f"{r.max_abs_e_lat_m:.2f} ± {np.nan_to_num(r.max_abs_e_lat_m_ci95):.2f} | {r.position} |")
+    lines += _robust_section(runs)
     if (folder / "recovery.csv").is_file():  # written with the study's tables (``evaluate.write_tables``)
         rec = pd.read_csv(folder / "recovery.csv")
         lines += ["", "## The online noise estimate: share of the inaccurate assumption's loss won back", "",
