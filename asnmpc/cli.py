@@ -54,6 +54,13 @@ def _table(title: str, rows: list[dict]) -> Table:
     return table
 
 
+def _with_interval(value: float, lo: float, hi: float) -> str:
+    """``value [lo, hi]`` with one decimal; empty for no value, no interval for one seed."""
+    if value != value:  # nan: the reference itself
+        return ""
+    return f"{value:.1f}" + ("" if lo != lo else f" [{lo:.1f}, {hi:.1f}]")
+
+
 @tracks_app.command("list")
 def tracks_list(overrides: Optional[list[str]] = OverridesArg) -> None:
     """Built-in and imported tracks with length, top speed and lap time."""
@@ -191,11 +198,14 @@ def eval_(
     validate(jobs, base)
     folder = resumed or open_study("eval", base, spec, study_label(jobs), None)
     runs, summary = evaluate(jobs, base, folder, executor, workers, address, reference=reference)
-    cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "max_abs_e_lat_m_ci95", "rms_e_lat_m", "infeasible_calls",
-            "constraint_violations", "laps_completed", "early_stops", "improvement_max_e_lat_pct", "improvement_ci_lo", "improvement_ci_hi",
-            "violations_diff"]
-    console.print(_table(f"eval: mean over seeds (ci95 = half-width); improvement in max |e_lat| over {reference} [%] with its paired "
-                         f"95 % interval; violations per run minus {reference}'s", summary[cols].to_dict("records")))
+    shown = [{"controller": r.controller, "scenario": r.scenario, "track": r.track, "seeds": r.seeds,
+              "max |e_lat| [m]": f"{r.max_abs_e_lat_m:.3f}" + ("" if r.max_abs_e_lat_m_ci95 != r.max_abs_e_lat_m_ci95 else f" ± {r.max_abs_e_lat_m_ci95:.3f}"), "violations": r.constraint_violations,
+              "infeasible calls": r.infeasible_calls, "laps": r.laps_completed, "early stops": r.early_stops,
+              f"gain over {reference} [%]": _with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi),
+              "violations difference": _with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi)}
+             for r in summary.itertuples()]
+    console.print(_table(f"eval: mean over seeds (± 95 % half-width); paired by seed against {reference}: the gain in max |e_lat| "
+                         "and the difference in true-h violations per run, with their 95 % intervals", shown))
     if (folder / "recovery.csv").is_file():
         import pandas as pd
 
@@ -208,7 +218,7 @@ def eval_(
 def ablate(
     seeds: int = typer.Option(5, help="Seeds per job."),
     quick: bool = typer.Option(False, help="Check the pipeline: 20 s runs, 1 seed, monteblanco and modena, nominal and accurate."),
-    controller: Optional[list[str]] = typer.Option(None, help="Override the controllers (default: ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph, ssnmpc-est, asnmpc-est)."),
+    controller: Optional[list[str]] = typer.Option(None, help="Override the controllers (default: ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph, ssnmpc-est, asnmpc-est, asnmpc-robust)."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address."),

@@ -152,7 +152,7 @@ def test_eval_writes_tables_logs_and_plots(eval_folder):
     pngs = sorted((folder / "plots").glob("*.png"))
     assert {p.name.split("oval_")[1] for p in pngs} == {"deviations.png", "gg.png", "heatmap.png", "kappa_tu.png", "status.png", "boxplot.png"}
     assert all(p.stat().st_size > 5000 for p in pngs)
-    assert "improvement" in stdout and "nmpc" in stdout
+    assert "gain over ssnmpc" in stdout and "nmpc" in stdout
 
 
 def test_every_controller_faces_the_same_noise(eval_folder):

@@ -32,7 +32,7 @@ CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
     # The SNMPC assuming the online noise estimate (the scenario's sigma_w until it is ready), static and adaptive.
     "ssnmpc-est": (["controller=snmpc", "adapt=none", "estimator=innovation", "controller.sigma_assumption=estimated"], None),
     "asnmpc-est": (["controller=snmpc", "estimator=innovation", "controller.sigma_assumption=estimated"], "both"),
-    # The agent trained under wrong assumptions (rl.assumption_factor), once shipped as both-robust.
+    # The agent trained under wrong assumptions (rl.assumption_factor).
     "asnmpc-robust": (["controller=snmpc"], "both-robust"),
 }
 
