@@ -1,0 +1,10 @@
+- adapt=both
+- controller=snmpc
+- disturbance=paper
+- ppo.total_steps=100000
+- ppo.init_policy=both
+- rl.assumption_factor=[0.25,3]
+- rl.assumption_redraw=period
+- ppo.eval_every=4096
+- ppo.checkpoint_every=2048
+- tag=robust
