@@ -198,8 +198,9 @@ def eval_(
     validate(jobs, base)
     folder = resumed or open_study("eval", base, spec, study_label(jobs), None)
     runs, summary = evaluate(jobs, base, folder, executor, workers, address, reference=reference)
+    half = lambda ci: "" if ci != ci else f" ± {ci:.3f}"  # noqa: E731  (no half-width for one seed)
     shown = [{"controller": r.controller, "scenario": r.scenario, "track": r.track, "seeds": r.seeds,
-              "max |e_lat| [m]": f"{r.max_abs_e_lat_m:.3f}" + ("" if r.max_abs_e_lat_m_ci95 != r.max_abs_e_lat_m_ci95 else f" ± {r.max_abs_e_lat_m_ci95:.3f}"), "violations": r.constraint_violations,
+              "max |e_lat| [m]": f"{r.max_abs_e_lat_m:.3f}{half(r.max_abs_e_lat_m_ci95)}", "violations": r.constraint_violations,
               "infeasible calls": r.infeasible_calls, "laps": r.laps_completed, "early stops": r.early_stops,
               f"gain over {reference} [%]": _with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi),
               "violations difference": _with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi)}

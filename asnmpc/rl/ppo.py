@@ -5,8 +5,8 @@ the value function, on the normalised observation. SB3's callbacks do the bookke
 every rollout start (``FreshEpisodes``), so that the checkpoint taken there (``checkpoints/last.zip``,
 written atomically at least every ``ppo.checkpoint_every`` steps) holds the whole training state and
 ``resume`` continues it exactly; an evaluation on fixed seeds before the first step and every
-``ppo.eval_every`` steps (the best is ``best.zip``) and the progress bar. SB3's ``CheckpointCallback`` saves within a rollout, where the
-environments' state would be lost.
+``ppo.eval_every`` steps (the best is ``best.zip``) and the progress bar. SB3's ``CheckpointCallback``
+saves within a rollout, where the environments' state would be lost.
 """
 
 from __future__ import annotations
