@@ -1,0 +1,5 @@
+- adapt=uph
+- controller=snmpc
+- disturbance=paper
+- ppo.total_steps=100000
+- tag=authors
