@@ -54,13 +54,6 @@ def _table(title: str, rows: list[dict]) -> Table:
     return table
 
 
-def _with_interval(value: float, lo: float, hi: float) -> str:
-    """``value [lo, hi]`` with one decimal; empty for no value, no interval for one seed."""
-    if value != value:  # nan: the reference itself
-        return ""
-    return f"{value:.1f}" + ("" if lo != lo else f" [{lo:.1f}, {hi:.1f}]")
-
-
 @tracks_app.command("list")
 def tracks_list(overrides: Optional[list[str]] = OverridesArg) -> None:
     """Built-in and imported tracks with length, top speed and lap time."""
@@ -184,13 +177,14 @@ def eval_(
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
     """Compare controllers over seeds: runs.csv, summary.csv (gain over ssnmpc or --reference), plots."""
+    from asnmpc.analysis.tables import REFERENCE, with_interval
     from asnmpc.experiments.evaluate import evaluate, open_study, plan, study_label
     from asnmpc.experiments.jobs import validate
 
     base = list(overrides or [])
     if reference is not None and reference not in controller:
         raise UserError(f"--reference {reference}: expected one of the controllers evaluated ({', '.join(controller)})")
-    reference = reference or "ssnmpc"
+    reference = reference or REFERENCE
     jobs = plan(controller, scenario, track, seeds, str(policy) if policy else None)
     spec = {"controllers": list(controller), "scenarios": list(scenario), "tracks": list(track), "seeds": list(range(seeds)),
             "policy": str(policy) if policy else None, "executor": executor}
@@ -202,8 +196,8 @@ def eval_(
     shown = [{"controller": r.controller, "scenario": r.scenario, "track": r.track, "seeds": r.seeds,
               "max |e_lat| [m]": f"{r.max_abs_e_lat_m:.3f}{half(r.max_abs_e_lat_m_ci95)}", "violations": r.constraint_violations,
               "infeasible calls": r.infeasible_calls, "laps": r.laps_completed, "early stops": r.early_stops,
-              f"gain over {reference} [%]": _with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi),
-              "violations difference": _with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi)}
+              f"gain over {reference} [%]": with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi),
+              "violations difference": with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi)}
              for r in summary.itertuples()]
     console.print(_table(f"eval: mean over seeds (± 95 % half-width); paired by seed against {reference}: the gain in max |e_lat| "
                          "and the difference in true-h violations per run, with their 95 % intervals", shown))

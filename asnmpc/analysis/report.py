@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from asnmpc.analysis.tables import paired_bootstrap, summarize
+from asnmpc.analysis.tables import REFERENCE, paired_bootstrap, summarize, with_interval
 
 # (claim, paper value in %), as stated in the paper's Section V.
 PAPER = {
@@ -28,7 +28,7 @@ def _max_e(runs: pd.DataFrame, controller: str, scenario: str, track: str) -> pd
     return g.set_index("seed")["max_abs_e_lat_m"]
 
 
-def _gain(runs, controller, scenario, track, reference="ssnmpc"):
+def _gain(runs, controller, scenario, track, reference=REFERENCE):
     a, b = _max_e(runs, reference, scenario, track), _max_e(runs, controller, scenario, track)
     common = a.index.intersection(b.index)
     if len(common) == 0:
@@ -49,9 +49,7 @@ def _change(runs, controller, track, from_sc, to_sc):
 def _fmt(x) -> str:
     if x is None:
         return "n/a (not run)"
-    v, lo, hi = x
-    ci = "" if np.isnan(lo) else f" [{lo:.1f}, {hi:.1f}]"
-    return f"{v:.1f} %{ci}"
+    return with_interval(*x, unit=" %")
 
 
 ROBUST, STANDARD = "asnmpc-robust", "asnmpc"  # the agent trained under wrong assumptions, and the one it is judged against
@@ -69,14 +67,12 @@ def _robust_section(runs: pd.DataFrame) -> list[str]:
              "violations per run (negative = fewer), each with its bootstrap 95 % interval.", "",
              f"| scenario | track | seeds | max abs e_lat (m): {STANDARD}, {ROBUST} | gain | violations per run: {STANDARD}, {ROBUST} | difference |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
-    for (c, sc, tr), r in vs.iterrows():
-        if c != ROBUST:
-            continue
+    for (sc, tr), r in vs.loc[ROBUST].iterrows():
         std = vs.loc[(STANDARD, sc, tr)]
-        gain = (r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi)
-        ci = "" if np.isnan(r.violations_diff_ci_lo) else f" [{r.violations_diff_ci_lo:.1f}, {r.violations_diff_ci_hi:.1f}]"
-        lines.append(f"| {sc} | {tr} | {r.seeds} | {std.max_abs_e_lat_m:.3f}, {r.max_abs_e_lat_m:.3f} | {_fmt(gain)} | "
-                     f"{std.constraint_violations:.1f}, {r.constraint_violations:.1f} | {r.violations_diff:+.1f}{ci} |")
+        gain = with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi, unit=" %")
+        diff = with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi, spec="+.1f")
+        lines.append(f"| {sc} | {tr} | {r.seeds} | {std.max_abs_e_lat_m:.3f}, {r.max_abs_e_lat_m:.3f} | {gain} | "
+                     f"{std.constraint_violations:.1f}, {r.constraint_violations:.1f} | {diff} |")
     return lines
 
 

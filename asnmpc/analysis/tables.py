@@ -11,6 +11,7 @@ import pandas as pd
 from asnmpc.sim.metrics import SUMMARY_KEYS
 
 KEYS = ["controller", "scenario", "track", "seed"]
+REFERENCE = "ssnmpc"  # the controller gains are paired against unless told otherwise
 METRICS = [k for k in SUMMARY_KEYS if k not in ("stop_reason", "lap_completed", "lap_time_s")]
 
 
@@ -76,7 +77,14 @@ def paired_difference(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: 
     return _paired(base, other, _difference, n, seed)
 
 
-def summarize(runs: pd.DataFrame, reference: str = "ssnmpc") -> pd.DataFrame:
+def with_interval(value: float, lo: float, hi: float, spec: str = ".1f", unit: str = "") -> str:
+    """``value unit [lo, hi]`` in ``spec``; empty for no value (nan), no interval for one seed."""
+    if np.isnan(value):
+        return ""
+    return f"{value:{spec}}{unit}" + ("" if np.isnan(lo) else f" [{lo:.1f}, {hi:.1f}]")
+
+
+def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
     """Aggregate per (controller, scenario, track): mean and CI of each metric, completed laps, stops,
     and, paired by seed against ``reference`` (seeds both have), the improvement in max |e_lat| (%) and
     the difference in true-h violations per run (this controller's minus the reference's)."""

@@ -17,7 +17,7 @@ from asnmpc.experiments.config import compose_config, to_yaml
 from asnmpc.experiments.executor import check_executor, run_all
 from asnmpc.experiments.jobs import Job, run_job
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
-from asnmpc.analysis.tables import collect_runs, recovery, summarize
+from asnmpc.analysis.tables import REFERENCE, collect_runs, recovery, summarize
 from asnmpc.vehicle.ggv import Ggv
 
 
@@ -44,7 +44,7 @@ def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, worke
             bar.advance(task)
 
 
-def write_tables(folder: Path, reference: str = "ssnmpc") -> tuple[pd.DataFrame, pd.DataFrame]:
+def write_tables(folder: Path, reference: str = REFERENCE) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``runs.csv``, ``summary.csv`` (gains paired against ``reference``) and, with an ``-est`` controller, ``recovery.csv``."""
     runs = collect_runs(folder / "jobs")
     summary = summarize(runs, reference)
@@ -124,7 +124,7 @@ def study_label(jobs: list[Job]) -> str:
 
 
 def evaluate(jobs: list[Job], base: list[str], folder: Path, executor: str, workers: int | None, address: str | None,
-             show: bool = True, reference: str = "ssnmpc") -> tuple[pd.DataFrame, pd.DataFrame]:
+             show: bool = True, reference: str = REFERENCE) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Run the jobs not yet finished in ``folder``, then write its tables (gains over ``reference``) and plots."""
     folder.mkdir(parents=True, exist_ok=True)
     execute(jobs, base, folder, executor, workers, address, show)
