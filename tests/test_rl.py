@@ -214,28 +214,70 @@ def test_the_untrained_policy_starts_at_the_fixed_values(mode, kappa, n_u):
 
 
 def test_evaluation_scores_the_same_seeds_every_time(tmp_path):
-    """Two evaluations of an unchanged policy give the same score; the score is the mean max |e_lat| plus
-    the early-stop penalty, and the best is saved."""
+    """Two evaluations of an unchanged policy give the same row; its violated intervals are those of the same
+    episodes replayed by hand, the score is SelectionScore's sum of them, and the best is saved."""
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from asnmpc.experiments.env_factory import evaluation_config
-    from asnmpc.rl.ppo import SeededEval
+    from asnmpc.rl.ppo import SelectionScore, SeededEval
 
-    cfg, _ = compose_config(rl_overrides([*SHORT, "sim.duration_s=4"]))
-    from stable_baselines3.common.logger import configure
-
+    # A tolerance below zero counts intervals with h > 0.8 as violated: some are, some are not.
+    cfg, _ = compose_config(rl_overrides([*SHORT, "sim.duration_s=6", "sim.h_tolerance=-0.2"]))
     model = PPO("MlpPolicy", build_env(cfg), seed=0, device="cpu", n_steps=8, batch_size=8)
     model.set_logger(configure(str(tmp_path / "logs"), ["csv"]))
-    cb = SeededEval(DummyVecEnv([lambda: build_env(evaluation_config(cfg))]), tmp_path, 1, 2, 5, 10.0)
+    weights = SelectionScore(early_stop_m=10.0, violated_interval_m=0.05, infeasible_interval_m=0.3)
+    eval_cfg = evaluation_config(cfg)
+    cb = SeededEval(DummyVecEnv([lambda: build_env(eval_cfg)] * 2), tmp_path, 1, 2, 5, weights)
     cb.init_callback(model)
     cb.on_step()
     cb.on_step()
     rows = pd.read_csv(tmp_path / "eval.csv")
     assert len(rows) == 2 and rows.iloc[0].equals(rows.iloc[1])
     r = rows.iloc[0]
-    assert r.score == pytest.approx(r.mean_max_abs_e_lat_m + 10.0 * r.early_stops / 2) and r.mean_max_abs_e_lat_m > 0
+    violated = []
+    for i in range(2):  # DummyVecEnv.seed(5) seeds its worker i with 5 + i
+        env = build_env(eval_cfg)
+        obs, _ = env.reset(seed=5 + i)
+        count, done = 0, False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+            count, done = count + info["violated"], terminated or truncated
+        violated.append(count)
+    assert r.violated_intervals == pytest.approx(np.mean(violated)) and 0 < r.violated_intervals < 8
+    assert r.score == pytest.approx(r.mean_max_abs_e_lat_m + 10.0 * r.early_stops / 2 + 0.05 * r.violated_intervals
+                                    + 0.3 * r.infeasible_intervals) and r.mean_max_abs_e_lat_m > 0
     assert (tmp_path / "best.zip").is_file() and json.loads((tmp_path / "eval.json").read_text())["best_score"] == pytest.approx(r.score)
+
+
+def test_evaluation_counts_each_episodes_intervals_on_its_own_worker(tmp_path):
+    """Two workers' steps interleave: each episode gets its own max |e_lat|, interval counts and early stop,
+    and an episode that starts again on a worker starts from zero."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from asnmpc.rl.ppo import SelectionScore, SeededEval
+
+    cb = SeededEval(DummyVecEnv([lambda: gym.make("CartPole-v1")]), tmp_path, 1, 3, 0, SelectionScore())
+    steps = [(0, 0.5, True, False, False, None), (1, 2.0, False, True, False, None), (0, 0.3, True, True, True, "duration"),
+             (1, 1.0, True, False, True, "off_track"), (0, 0.2, False, False, True, "lap")]
+    for i, e_lat, violated, infeasible, done, stop in steps:
+        info = {"max_abs_e_lat_m": e_lat, "violated": violated, "infeasible": infeasible, "stop_reason": stop}
+        cb._log_success_callback({"i": i, "info": info, "done": done}, {})
+    expected = [[0.5, 0, 2, 1], [2.0, 1, 1, 1], [0.2, 0, 0, 0]]  # max |e_lat|, early, violated, infeasible
+    np.testing.assert_allclose(np.array(cb._episodes), expected)
+    assert SelectionScore(10.0, 0.1, 1.0)(*np.array(expected).T) == pytest.approx(2.7 / 3 + 10 / 3 + 0.1 * 3 / 3 + 1.0 * 2 / 3)
+
+
+def test_an_older_evaluation_file_gains_the_interval_columns(tmp_path):
+    """A training resumed from an older asnmpc's folder appends to eval.csv under the new header, the old rows' counts empty."""
+    from asnmpc.rl.ppo import EVAL_COLUMNS, _append_eval_row
+
+    (tmp_path / "eval.csv").write_text("num_timesteps,eval_return,mean_max_abs_e_lat_m,early_stops,score\n0,20.5,1.4,0,1.4\n")
+    _append_eval_row(tmp_path / "eval.csv", [2000, 21.0, 1.3, 0, 2.0, 0.0, 1.4])
+    rows = pd.read_csv(tmp_path / "eval.csv")
+    assert list(rows.columns) == EVAL_COLUMNS and rows["num_timesteps"].tolist() == [0, 2000]
+    assert rows["score"].tolist() == [1.4, 1.4] and rows["violated_intervals"].isna().tolist() == [True, False]
 
 
 def test_episodes_on_random_and_named_tracks():

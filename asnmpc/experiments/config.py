@@ -105,7 +105,11 @@ class PpoConfig:
     checkpoint_every: int = 1_000
     eval_every: int = 2_000
     eval_episodes: int = 3  # deterministic full-length episodes per evaluation, in parallel, on the same seeds each time
-    eval_early_stop_penalty_m: float = 10.0  # added to an early-stopped episode's max |e_lat| in the selection score
+    # The selection score (rl/ppo.py: SelectionScore), m: the mean max |e_lat| plus these per early-stopped
+    # episode and per interval with a true-h violation or an infeasible call (0: not counted), over the episodes.
+    eval_early_stop_penalty_m: float = 10.0
+    eval_violation_penalty_m: float = 0.0
+    eval_infeasible_penalty_m: float = 0.0
     # Raise the fixed values' actions (controller.mpc kappa, n_u) in the untrained policy by this logit, so
     # that exploration starts at the static SNMPC. Measured (both, 8,192 steps, 3 evaluation seeds): 1.42 m
     # with 2, 2.48 m with 0 (sSNMPC 1.425 m).

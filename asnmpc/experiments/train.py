@@ -18,7 +18,7 @@ from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import load_policy, write_layout
-from asnmpc.rl.ppo import check_train_executor, train
+from asnmpc.rl.ppo import SelectionScore, check_train_executor, train
 
 EVAL_SEED = 12345
 
@@ -44,6 +44,17 @@ def initial_policy(init_policy: str, layout: dict, net_arch: list[int]) -> dict:
         raise UserError(f"ppo.init_policy={init_policy}: its hidden layers are {model.policy_kwargs.get('net_arch')}, "
                         f"expected ppo.net_arch {list(net_arch)}")
     return model.policy.state_dict()
+
+
+def selection_score(cfg: AppConfig) -> SelectionScore:
+    """The score that picks ``best.zip`` from ``ppo``'s penalties; a negative one is a ``UserError``."""
+    p = cfg.ppo
+    penalties = {"eval_early_stop_penalty_m": p.eval_early_stop_penalty_m, "eval_violation_penalty_m": p.eval_violation_penalty_m,
+                 "eval_infeasible_penalty_m": p.eval_infeasible_penalty_m}
+    for key, value in penalties.items():
+        if value < 0:
+            raise UserError(f"ppo.{key}: expected >= 0 (m), got {value}")
+    return SelectionScore(*penalties.values())
 
 
 def whole_rollouts(total_steps: int, n_steps: int, n_envs: int) -> int:
@@ -93,6 +104,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
             raise UserError(f"ppo.{key}: expected >= 1, got {getattr(p, key)}")
     if p.eval_every < 0:
         raise UserError(f"ppo.eval_every: expected >= 0 (0: no evaluation), got {p.eval_every}")
+    score = selection_score(cfg)
     if resume is not None and n_envs != before:
         say(f"continuing with {n_envs} worker(s) instead of {before}: from here on the training differs from an uninterrupted one")
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
@@ -111,7 +123,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
     try:
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show,
-              init_logits=init, init_params=init_params, early_stop_penalty_m=p.eval_early_stop_penalty_m, say=say,
+              init_logits=init, init_params=init_params, score=score, say=say,
               executor=executor, address=address, **dict(zip(("best_name", "final_name"), policy_files(folder))))
     except WorkerLost as e:
         steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]

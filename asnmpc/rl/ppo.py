@@ -17,9 +17,11 @@ import os
 import random
 import zipfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, ProgressBarCallback
@@ -133,34 +135,75 @@ class AtomicCheckpoint(BaseCallback):
         self._saved_block = n // self.every
 
 
+@dataclass(frozen=True)
+class SelectionScore:
+    """How an evaluation ranks policies (lower is better), in metres: the mean over episodes of the max |e_lat|,
+    plus ``early_stop_m`` per early-stopped episode (off the track, a NaN) and ``violated_interval_m`` and
+    ``infeasible_interval_m`` per interval (one agent step) with a true-h violation or an infeasible SNMPC call,
+    each averaged over the episodes. All zero but the first: the max |e_lat| with early stops alone."""
+
+    early_stop_m: float = 10.0
+    violated_interval_m: float = 0.0
+    infeasible_interval_m: float = 0.0
+
+    def __call__(self, e_lat: np.ndarray, early: np.ndarray, violated: np.ndarray, infeasible: np.ndarray) -> float:
+        """The score of episodes with these max |e_lat| (m), early-stop flags and interval counts."""
+        return float(np.mean(e_lat) + self.early_stop_m * np.mean(early) + self.violated_interval_m * np.mean(violated)
+                     + self.infeasible_interval_m * np.mean(infeasible))
+
+
+EVAL_COLUMNS = ["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops", "violated_intervals", "infeasible_intervals", "score"]
+
+
+def _append_eval_row(path: Path, row: list) -> None:
+    """Append ``row`` to ``eval.csv`` under ``EVAL_COLUMNS``; a file of an older asnmpc, without the interval
+    counts, is first rewritten (atomically) with those columns empty in its rows."""
+    if path.is_file():
+        table = pd.read_csv(path)
+        if list(table.columns) != EVAL_COLUMNS:
+            write_text_atomic(path, table.reindex(columns=EVAL_COLUMNS).to_csv(index=False))
+    new = not path.is_file()
+    with open(path, "a", newline="") as f:
+        w = csv.writer(f)
+        if new:
+            w.writerow(EVAL_COLUMNS)
+        w.writerow(row)
+
+
 class SeededEval(EvalCallback):
     """SB3's evaluation callback, run on the same seeds at every evaluation so that the results compare.
 
     Each evaluation plays ``n_episodes`` deterministic episodes (in parallel when ``eval_env`` has several
-    workers) and scores the policy by the mean over episodes of the max |e_lat| (m), plus
-    ``early_stop_penalty_m`` for an episode that ended before its time (off the track, a NaN). A row goes
-    to ``eval.csv``; a new lowest score is saved atomically as ``best.zip`` and kept in ``eval.json``, so
-    the best survives a resume. One episode's return picked worse policies: max |e_lat| varies a lot by seed.
-    A new training is evaluated before its first step too: its first row scores the starting policy, which
-    stays ``best.zip`` until a later one beats it.
+    workers) and ranks the policy by ``score`` (``SelectionScore``). A row goes to ``eval.csv`` (the mean
+    violated and infeasible intervals per episode with it); a new lowest score is saved atomically as
+    ``best.zip`` and kept in ``eval.json``, so the best survives a resume. One episode's return picked worse
+    policies: max |e_lat| varies a lot by seed. A new training is evaluated before its first step too: its
+    first row scores the starting policy, which stays ``best.zip`` until a later one beats it.
     """
 
-    def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, early_stop_penalty_m: float,
+    def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, score: SelectionScore,
                  best_name: str = "best.zip") -> None:
         super().__init__(eval_env, n_eval_episodes=n_episodes, eval_freq=eval_freq, deterministic=True, warn=False, verbose=0)
-        self.folder, self.seed, self.penalty, self.best_name = folder, seed, early_stop_penalty_m, best_name
+        self.folder, self.seed, self.score, self.best_name = folder, seed, score, best_name
         state = folder / "eval.json"
         self.best_score = float(json.loads(state.read_text())["best_score"]) if state.is_file() else float("inf")
-        self._running: dict[int, float] = {}
-        self._episodes: list[tuple[float, bool]] = []
+        self._running: dict[int, np.ndarray] = {}
+        self._episodes: list[np.ndarray] = []
 
     def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
-        """Called by ``evaluate_policy`` after every step of every evaluation worker ``i``."""
+        """Called by ``evaluate_policy`` after every step of every evaluation worker ``i``: per episode, its
+        max |e_lat| (m), the violated and infeasible intervals and, at its end, whether it stopped early."""
         super()._log_success_callback(locals_, globals_)
         i, info = locals_["i"], locals_["info"]
-        self._running[i] = max(self._running.get(i, 0.0), float(info.get("max_abs_e_lat_m", 0.0)))
+        run = self._running.get(i, np.zeros(4))
+        run = np.array([max(run[0], float(info.get("max_abs_e_lat_m", 0.0))), 0.0,
+                        run[2] + bool(info.get("violated", False)), run[3] + bool(info.get("infeasible", False))])
         if locals_["done"]:
-            self._episodes.append((self._running.pop(i), info.get("stop_reason") not in (None, "duration", "lap")))
+            run[1] = info.get("stop_reason") not in (None, "duration", "lap")
+            self._episodes.append(run)
+            self._running.pop(i, None)
+        else:
+            self._running[i] = run
 
     def _on_training_start(self) -> None:
         # Count calls from the step counter, so that a resumed training evaluates at the same steps.
@@ -176,15 +219,10 @@ class SeededEval(EvalCallback):
         keep_going = super()._on_step()
         if due:
             n = int(self.num_timesteps)
-            e_lat = np.array([e for e, _ in self._episodes])
-            early = int(sum(s for _, s in self._episodes))
-            score = float(np.mean(e_lat) + self.penalty * early / max(len(e_lat), 1))
-            new = not (self.folder / "eval.csv").is_file()
-            with open(self.folder / "eval.csv", "a", newline="") as f:
-                w = csv.writer(f)
-                if new:
-                    w.writerow(["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops", "score"])
-                w.writerow([n, float(self.last_mean_reward), float(np.mean(e_lat)), early, score])
+            e_lat, early, violated, infeasible = np.array(self._episodes).T
+            score = self.score(e_lat, early, violated, infeasible)
+            _append_eval_row(self.folder / "eval.csv", [n, float(self.last_mean_reward), float(np.mean(e_lat)), int(early.sum()),
+                                                        float(np.mean(violated)), float(np.mean(infeasible)), score])
             if score < self.best_score:
                 self.best_score = score
                 save_model_atomic(self.model, self.folder / self.best_name)
@@ -222,7 +260,7 @@ def _rewind_logs(folder: Path, state: dict) -> None:
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
           checkpoint_every: int, eval_every: int, make_eval_env: EnvFactory | None = None, eval_episodes: int = 1,
           eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
-          early_stop_penalty_m: float = 10.0, say: Callable[[str], None] = print, best_name: str = "best.zip",
+          score: SelectionScore = SelectionScore(), say: Callable[[str], None] = print, best_name: str = "best.zip",
           final_name: str = "policy.zip", executor: str = "local", address: str | None = None) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
     evaluation's policy as ``best_name``.
@@ -231,9 +269,9 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     ``init_params`` (a policy's ``state_dict``) replaces a new policy's parameters.
     ``checkpoint_every`` and ``eval_every`` count environment steps over all ``n_envs`` workers; an
     evaluation runs ``eval_episodes`` deterministic episodes of ``make_eval_env``, one worker each, from
-    ``eval_seed`` (see ``SeededEval``). Every rollout starts with fresh episodes (``FreshEpisodes``), so a
-    resumed training is the uninterrupted one: the same policy, bit for bit, when no QP hit its time
-    limit (``controller.mpc.qp_time_limit_s``, the one input that depends on the machine's speed).
+    ``eval_seed``, ranked by ``score`` (see ``SeededEval``). Every rollout starts with fresh episodes
+    (``FreshEpisodes``), so a resumed training is the uninterrupted one: the same policy, bit for bit, when
+    no QP hit its time limit (``controller.mpc.qp_time_limit_s``, the one input that depends on the machine's speed).
     ``executor`` and ``address`` say where the workers run (``vector_env``); the training is the same on each.
     """
     folder = Path(folder)
@@ -278,7 +316,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         # Its workers run only between rollouts, so on Ray they reserve no CPU of the training's.
         evaluators = vector_env([worker(make_eval_env) for _ in range(eval_episodes)], executor, address, num_cpus=0.0)
         eval_vec = VecMonitor(evaluators)  # wrapped like the training env (SB3's EvalCallback warns on a mismatch); logs to no file
-        callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, early_stop_penalty_m, best_name))
+        callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, score, best_name))
     bar = ClosingProgressBar() if show else None
     if bar is not None:
         callbacks.append(bar)  # last, where SB3's progress_bar=True puts it
