@@ -1,5 +1,0 @@
-- adapt=uph
-- controller=snmpc
-- disturbance=paper
-- ppo.total_steps=100000
-- tag=authors
