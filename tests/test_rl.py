@@ -221,7 +221,7 @@ def test_evaluation_scores_the_same_seeds_every_time(tmp_path):
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from asnmpc.experiments.env_factory import evaluation_config
-    from asnmpc.rl.ppo import SelectionScore, SeededEval
+    from asnmpc.rl.selection import SelectionScore, SeededEval
 
     # A tolerance below zero counts intervals with h > 0.8 as violated: some are, some are not.
     cfg, _ = compose_config(rl_overrides([*SHORT, "sim.duration_s=6", "sim.h_tolerance=-0.2"]))
@@ -256,7 +256,7 @@ def test_evaluation_counts_each_episodes_intervals_on_its_own_worker(tmp_path):
     and an episode that starts again on a worker starts from zero."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from asnmpc.rl.ppo import SelectionScore, SeededEval
+    from asnmpc.rl.selection import SelectionScore, SeededEval
 
     cb = SeededEval(DummyVecEnv([lambda: gym.make("CartPole-v1")]), tmp_path, 1, 3, 0, SelectionScore())
     steps = [(0, 0.5, True, False, False, None), (1, 2.0, False, True, False, None), (0, 0.3, True, True, True, "duration"),
@@ -271,10 +271,10 @@ def test_evaluation_counts_each_episodes_intervals_on_its_own_worker(tmp_path):
 
 def test_an_older_evaluation_file_gains_the_interval_columns(tmp_path):
     """A training resumed from an older asnmpc's folder appends to eval.csv under the new header, the old rows' counts empty."""
-    from asnmpc.rl.ppo import EVAL_COLUMNS, _append_eval_row
+    from asnmpc.rl.selection import EVAL_COLUMNS, append_eval_row
 
     (tmp_path / "eval.csv").write_text("num_timesteps,eval_return,mean_max_abs_e_lat_m,early_stops,score\n0,20.5,1.4,0,1.4\n")
-    _append_eval_row(tmp_path / "eval.csv", [2000, 21.0, 1.3, 0, 2.0, 0.0, 1.4])
+    append_eval_row(tmp_path / "eval.csv", [2000, 21.0, 1.3, 0, 2.0, 0.0, 1.4])
     rows = pd.read_csv(tmp_path / "eval.csv")
     assert list(rows.columns) == EVAL_COLUMNS and rows["num_timesteps"].tolist() == [0, 2000]
     assert rows["score"].tolist() == [1.4, 1.4] and rows["violated_intervals"].isna().tolist() == [True, False]

@@ -105,7 +105,7 @@ class PpoConfig:
     checkpoint_every: int = 1_000
     eval_every: int = 2_000
     eval_episodes: int = 3  # deterministic full-length episodes per evaluation, in parallel, on the same seeds each time
-    # The selection score (rl/ppo.py: SelectionScore), m: the mean max |e_lat| plus these per early-stopped
+    # The selection score (rl/selection.py: SelectionScore), m: the mean max |e_lat| plus these per early-stopped
     # episode and per interval with a true-h violation or an infeasible call (0: not counted), over the episodes.
     eval_early_stop_penalty_m: float = 10.0
     eval_violation_penalty_m: float = 0.0

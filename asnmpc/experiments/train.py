@@ -18,7 +18,8 @@ from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import load_policy, write_layout
-from asnmpc.rl.ppo import SelectionScore, check_train_executor, train
+from asnmpc.rl.ppo import check_train_executor, train
+from asnmpc.rl.selection import SelectionScore
 
 EVAL_SEED = 12345
 

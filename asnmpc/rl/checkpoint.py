@@ -1,0 +1,148 @@
+"""The resumable state of a PPO training: one atomic checkpoint with the random generators, fresh episodes at
+every rollout start, and the logs put back to a checkpoint on resume.
+
+Nothing of the environments crosses a rollout boundary (``FreshEpisodes``), so the checkpoint taken there
+(``checkpoints/last.zip``, written atomically at least every ``ppo.checkpoint_every`` steps) holds the whole
+training state and a resume continues it exactly. SB3's ``CheckpointCallback`` saves within a rollout, where
+the environments' state would be lost.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import random
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+
+from asnmpc.atomic import write_atomic, write_text_atomic
+
+MONITOR_HEADER_LINES = 2  # SB3's monitor CSV: a JSON comment line and the column names, then one row per episode
+RESUME_ENTRY = "asnmpc_resume.json"  # an extra member of a checkpoint zip (SB3's loader reads only its own)
+
+
+def save_model_atomic(model: PPO, path: Path, resume_state: dict | None = None) -> None:
+    """Save the model (a zip) so that ``path`` is always a whole file; ``resume_state`` (JSON) goes into the same zip."""
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            model.save(f)
+        if resume_state is not None:
+            with zipfile.ZipFile(tmp, "a") as z:
+                z.writestr(RESUME_ENTRY, json.dumps(resume_state))
+
+    write_atomic(path, write)
+
+
+def rng_state() -> dict:
+    """The global generators a PPO update draws from: torch (actions), numpy (minibatches), Python's."""
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, internal, gauss_next = random.getstate()
+    return {"torch": torch.get_rng_state().tolist(), "numpy": [kind, keys.tolist(), pos, has_gauss, gauss],
+            "python": [version, list(internal), gauss_next]}
+
+
+def set_rng_state(state: dict) -> None:
+    torch.set_rng_state(torch.tensor(state["torch"], dtype=torch.uint8))
+    kind, keys, pos, has_gauss, gauss = state["numpy"]
+    np.random.set_state((kind, np.array(keys, dtype=np.uint32), pos, has_gauss, gauss))
+    version, internal, gauss_next = state["python"]
+    random.setstate((version, tuple(internal), gauss_next))
+
+
+def read_resume_state(path: Path) -> dict | None:
+    """The resume state saved in a checkpoint zip; None for a checkpoint written without one."""
+    with zipfile.ZipFile(path) as z:
+        return json.loads(z.read(RESUME_ENTRY)) if RESUME_ENTRY in z.namelist() else None
+
+
+def episode_seed(seed: int, num_timesteps: int) -> int:
+    """The seed of the episodes that start the rollout at ``num_timesteps`` (worker i adds i)."""
+    return int(np.random.SeedSequence([seed, num_timesteps]).generate_state(1)[0] >> 1)
+
+
+class FreshEpisodes(BaseCallback):
+    """Starts every rollout with new episodes seeded by ``episode_seed(seed, num_timesteps)``.
+
+    The episodes that were running are cut (PPO bootstraps their last step from the value function, as
+    for a time limit), so nothing of the environments carries over a rollout boundary: a checkpoint
+    taken there (the model, the optimizer and ``rng_state``) is the whole state of the training, and a
+    resumed training repeats an uninterrupted one bit for bit.
+    """
+
+    def __init__(self, seed: int) -> None:
+        super().__init__()
+        self.seed = seed
+
+    def _on_rollout_start(self) -> None:
+        env = self.training_env
+        env.seed(episode_seed(self.seed, int(self.num_timesteps)))
+        self.model._last_obs = env.reset()
+        self.model._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class AtomicCheckpoint(BaseCallback):
+    """The one resumable checkpoint, ``checkpoints/last.zip``: policy, optimizer state and the random
+    generators (``rng_state``) with the number of monitor rows written by then, saved atomically at the
+    first rollout start after every ``every`` environment steps, and at the end. The step counter is
+    repeated in ``state.json`` for people and scripts."""
+
+    def __init__(self, folder: Path, every: int, monitor: Path) -> None:
+        super().__init__()
+        self.folder, self.every, self.monitor = folder, every, monitor
+        self._saved_block = -1
+
+    def _on_training_start(self) -> None:
+        # A new training saves at its first rollout start too: there is always a checkpoint to resume from.
+        self._saved_block = self.num_timesteps // self.every if self.num_timesteps > 0 else -1
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps // self.every > self._saved_block:
+            self.save()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def save(self) -> None:
+        n = int(self.model.num_timesteps)
+        rows = max(len(self.monitor.read_text().splitlines()) - MONITOR_HEADER_LINES, 0) if self.monitor.is_file() else 0
+        save_model_atomic(self.model, self.folder / "checkpoints" / "last.zip",
+                          {"num_timesteps": n, "monitor_rows": rows, "rng": rng_state()})
+        write_text_atomic(self.folder / "checkpoints" / "state.json", json.dumps({"num_timesteps": n}))
+        self._saved_block = n // self.every
+
+
+def _keep_rows(path: Path, column: str, up_to: int, header_lines: int = 1) -> None:
+    """Drop the rows of the CSV ``path`` whose ``column`` exceeds ``up_to`` (atomically)."""
+    if not path.is_file():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    col = next(csv.reader([lines[header_lines - 1]])).index(column) if len(lines) >= header_lines else 0
+    kept = [ln for ln in lines[header_lines:] if float(next(csv.reader([ln]))[col]) <= up_to]
+    write_text_atomic(path, "".join(lines[:header_lines] + kept))
+
+
+def rewind_logs(folder: Path, state: dict) -> None:
+    """Put the folder's logs back to the checkpoint ``state``: what was written after it is written again."""
+    n = state["num_timesteps"]
+    monitor = folder / "monitor.monitor.csv"
+    if monitor.is_file():
+        lines = monitor.read_text().splitlines(keepends=True)
+        write_text_atomic(monitor, "".join(lines[: MONITOR_HEADER_LINES + state["monitor_rows"]]))
+    _keep_rows(folder / "eval.csv", "num_timesteps", n)
+    progress, before = folder / "logs" / "progress.csv", folder / "logs" / f"progress.before-{n}.csv"
+    if progress.is_file():  # SB3's CSV logger truncates its file: the earlier rows move aside
+        if before.is_file():  # resumed from this checkpoint before: all the current rows come after it
+            progress.unlink()
+        else:
+            _keep_rows(progress, "time/total_timesteps", n)
+            os.replace(progress, before)

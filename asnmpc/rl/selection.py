@@ -1,0 +1,110 @@
+"""Policy selection during training: deterministic episodes on fixed seeds, ranked by a score in metres."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from stable_baselines3.common.callbacks import EvalCallback
+
+from asnmpc.atomic import write_text_atomic
+from asnmpc.rl.checkpoint import save_model_atomic
+
+
+@dataclass(frozen=True)
+class SelectionScore:
+    """How an evaluation ranks policies (lower is better), in metres: the mean over episodes of the max |e_lat|,
+    plus ``early_stop_m`` per early-stopped episode (off the track, a NaN) and ``violated_interval_m`` and
+    ``infeasible_interval_m`` per interval (one agent step) with a true-h violation or an infeasible SNMPC call,
+    each averaged over the episodes. All zero but the first: the max |e_lat| with early stops alone."""
+
+    early_stop_m: float = 10.0
+    violated_interval_m: float = 0.0
+    infeasible_interval_m: float = 0.0
+
+    def __call__(self, e_lat: np.ndarray, early: np.ndarray, violated: np.ndarray, infeasible: np.ndarray) -> float:
+        """The score of episodes with these max |e_lat| (m), early-stop flags and interval counts."""
+        return float(np.mean(e_lat) + self.early_stop_m * np.mean(early) + self.violated_interval_m * np.mean(violated)
+                     + self.infeasible_interval_m * np.mean(infeasible))
+
+
+EVAL_COLUMNS = ["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops", "violated_intervals", "infeasible_intervals", "score"]
+
+
+def append_eval_row(path: Path, row: list) -> None:
+    """Append ``row`` to ``eval.csv`` under ``EVAL_COLUMNS``; a file of an older asnmpc, without the interval
+    counts, is first rewritten (atomically) with those columns empty in its rows."""
+    if path.is_file():
+        table = pd.read_csv(path)
+        if list(table.columns) != EVAL_COLUMNS:
+            write_text_atomic(path, table.reindex(columns=EVAL_COLUMNS).to_csv(index=False))
+    new = not path.is_file()
+    with open(path, "a", newline="") as f:
+        w = csv.writer(f)
+        if new:
+            w.writerow(EVAL_COLUMNS)
+        w.writerow(row)
+
+
+class SeededEval(EvalCallback):
+    """SB3's evaluation callback, run on the same seeds at every evaluation so that the results compare.
+
+    Each evaluation plays ``n_episodes`` deterministic episodes (in parallel when ``eval_env`` has several
+    workers) and ranks the policy by ``score`` (``SelectionScore``). A row goes to ``eval.csv`` (the mean
+    violated and infeasible intervals per episode with it); a new lowest score is saved atomically as
+    ``best.zip`` and kept in ``eval.json``, so the best survives a resume. One episode's return picked worse
+    policies: max |e_lat| varies a lot by seed. A new training is evaluated before its first step too: its
+    first row scores the starting policy, which stays ``best.zip`` until a later one beats it.
+    """
+
+    def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, score: SelectionScore,
+                 best_name: str = "best.zip") -> None:
+        super().__init__(eval_env, n_eval_episodes=n_episodes, eval_freq=eval_freq, deterministic=True, warn=False, verbose=0)
+        self.folder, self.seed, self.score, self.best_name = folder, seed, score, best_name
+        state = folder / "eval.json"
+        self.best_score = float(json.loads(state.read_text())["best_score"]) if state.is_file() else float("inf")
+        self._running: dict[int, np.ndarray] = {}
+        self._episodes: list[np.ndarray] = []
+
+    def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
+        """Called by ``evaluate_policy`` after every step of every evaluation worker ``i``: per episode, its
+        max |e_lat| (m), the violated and infeasible intervals and, at its end, whether it stopped early."""
+        super()._log_success_callback(locals_, globals_)
+        i, info = locals_["i"], locals_["info"]
+        run = self._running.get(i, np.zeros(4))
+        run = np.array([max(run[0], float(info.get("max_abs_e_lat_m", 0.0))), 0.0,
+                        run[2] + bool(info.get("violated", False)), run[3] + bool(info.get("infeasible", False))])
+        if locals_["done"]:
+            run[1] = info.get("stop_reason") not in (None, "duration", "lap")
+            self._episodes.append(run)
+            self._running.pop(i, None)
+        else:
+            self._running[i] = run
+
+    def _on_training_start(self) -> None:
+        # Count calls from the step counter, so that a resumed training evaluates at the same steps.
+        self.n_calls = self.num_timesteps // self.training_env.num_envs
+        if self.num_timesteps == 0:
+            self._on_step()
+
+    def _on_step(self) -> bool:
+        due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+        if due:
+            self.eval_env.seed(self.seed)
+            self._running, self._episodes = {}, []
+        keep_going = super()._on_step()
+        if due:
+            n = int(self.num_timesteps)
+            e_lat, early, violated, infeasible = np.array(self._episodes).T
+            score = self.score(e_lat, early, violated, infeasible)
+            append_eval_row(self.folder / "eval.csv", [n, float(self.last_mean_reward), float(np.mean(e_lat)), int(early.sum()),
+                                                        float(np.mean(violated)), float(np.mean(infeasible)), score])
+            if score < self.best_score:
+                self.best_score = score
+                save_model_atomic(self.model, self.folder / self.best_name)
+                write_text_atomic(self.folder / "eval.json", json.dumps({"best_score": score, "num_timesteps": n}))
+        return keep_going
