@@ -158,8 +158,13 @@ def pareto(table: pd.DataFrame, path: Path) -> Path:
 
 
 def learning_curve(folder: Path, path: Path) -> Path:
-    """Episode rewards (rolling mean) and the fixed-seed evaluation return over training steps."""
-    fig, ax = plt.subplots(figsize=(8, 4))
+    """Episode rewards (rolling mean) and the fixed-seed evaluation return over training steps; below them,
+    where ``eval.csv`` has them, the evaluation's violated and infeasible intervals per episode and its score."""
+    ev = folder / "eval.csv"
+    e = pd.read_csv(ev) if ev.is_file() else None
+    counts = e is not None and "violated_intervals" in e
+    fig, axes = plt.subplots(2 if counts else 1, 1, figsize=(8, 7 if counts else 4), sharex=True, squeeze=False)
+    ax = axes[0, 0]
     monitor = folder / "monitor.monitor.csv"
     if monitor.is_file():
         m = pd.read_csv(monitor, skiprows=1)
@@ -167,18 +172,26 @@ def learning_curve(folder: Path, path: Path) -> Path:
             steps = m["l"].cumsum()
             ax.plot(steps, m["r"], ".", ms=2, alpha=0.3, color="tab:blue", label="episode return")
             ax.plot(steps, m["r"].rolling(50, min_periods=1).mean(), color="tab:blue", label="rolling mean (50 episodes)")
-    ev = folder / "eval.csv"
-    if ev.is_file():
-        e = pd.read_csv(ev)
+    if e is not None:
         ax.plot(e["num_timesteps"], e["eval_return"], "o-", color="tab:red", label="evaluation return (fixed seeds)")
         if "mean_max_abs_e_lat_m" in e:
             ax2 = ax.twinx()
             ax2.plot(e["num_timesteps"], e["mean_max_abs_e_lat_m"], "s--", color="tab:green", label="evaluation mean max |e_lat|")
             ax2.set_ylabel("mean max |e_lat| [m]")
             ax2.legend(loc="lower right")
-    ax.set_xlabel("environment steps")
     ax.set_ylabel("return")
     ax.legend(loc="upper left")
+    if counts:
+        low = axes[1, 0]
+        low.plot(e["num_timesteps"], e["violated_intervals"], "o-", color="tab:orange", label="violated intervals per episode")
+        low.plot(e["num_timesteps"], e["infeasible_intervals"], "^-", color="tab:purple", label="infeasible intervals per episode")
+        low.set_ylabel("intervals per episode")
+        low.legend(loc="upper left")
+        score = low.twinx()
+        score.plot(e["num_timesteps"], e["score"], "s--", color="0.3", label="selection score (lower is better)")
+        score.set_ylabel("score [m]")
+        score.legend(loc="upper right")
+    axes[-1, 0].set_xlabel("environment steps")
     return _save(fig, path)
 
 
