@@ -38,11 +38,12 @@ EVAL_COLUMNS = ["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_s
 def append_eval_row(path: Path, row: list) -> None:
     """Append ``row`` to ``eval.csv`` under ``EVAL_COLUMNS``; a file of an older asnmpc, without the interval
     counts, is first rewritten (atomically) with those columns empty in its rows."""
-    if path.is_file():
-        table = pd.read_csv(path)
-        if list(table.columns) != EVAL_COLUMNS:
-            write_text_atomic(path, table.reindex(columns=EVAL_COLUMNS).to_csv(index=False))
     new = not path.is_file()
+    if not new:
+        with open(path, newline="") as f:
+            header = next(csv.reader(f), [])
+        if header != EVAL_COLUMNS:
+            write_text_atomic(path, pd.read_csv(path).reindex(columns=EVAL_COLUMNS).to_csv(index=False))
     with open(path, "a", newline="") as f:
         w = csv.writer(f)
         if new:
@@ -67,23 +68,22 @@ class SeededEval(EvalCallback):
         self.folder, self.seed, self.score, self.best_name = folder, seed, score, best_name
         state = folder / "eval.json"
         self.best_score = float(json.loads(state.read_text())["best_score"]) if state.is_file() else float("inf")
-        self._running: dict[int, np.ndarray] = {}
-        self._episodes: list[np.ndarray] = []
+        self._running: dict[int, tuple[float, int, int]] = {}  # worker -> its episode so far: max |e_lat|, violated, infeasible
+        self._episodes: list[tuple[float, bool, int, int]] = []  # max |e_lat| (m), early stop, violated, infeasible intervals
 
     def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
         """Called by ``evaluate_policy`` after every step of every evaluation worker ``i``: per episode, its
         max |e_lat| (m), the violated and infeasible intervals and, at its end, whether it stopped early."""
         super()._log_success_callback(locals_, globals_)
         i, info = locals_["i"], locals_["info"]
-        run = self._running.get(i, np.zeros(4))
-        run = np.array([max(run[0], float(info.get("max_abs_e_lat_m", 0.0))), 0.0,
-                        run[2] + bool(info.get("violated", False)), run[3] + bool(info.get("infeasible", False))])
+        e_lat, violated, infeasible = self._running.pop(i, (0.0, 0, 0))
+        e_lat = max(e_lat, float(info.get("max_abs_e_lat_m", 0.0)))
+        violated, infeasible = violated + bool(info.get("violated", False)), infeasible + bool(info.get("infeasible", False))
         if locals_["done"]:
-            run[1] = info.get("stop_reason") not in (None, "duration", "lap")
-            self._episodes.append(run)
-            self._running.pop(i, None)
+            early = info.get("stop_reason") not in (None, "duration", "lap")
+            self._episodes.append((e_lat, early, violated, infeasible))
         else:
-            self._running[i] = run
+            self._running[i] = (e_lat, violated, infeasible)
 
     def _on_training_start(self) -> None:
         # Count calls from the step counter, so that a resumed training evaluates at the same steps.
@@ -99,7 +99,7 @@ class SeededEval(EvalCallback):
         keep_going = super()._on_step()
         if due:
             n = int(self.num_timesteps)
-            e_lat, early, violated, infeasible = np.array(self._episodes).T
+            e_lat, early, violated, infeasible = np.array(self._episodes, dtype=float).T
             score = self.score(e_lat, early, violated, infeasible)
             append_eval_row(self.folder / "eval.csv", [n, float(self.last_mean_reward), float(np.mean(e_lat)), int(early.sum()),
                                                         float(np.mean(violated)), float(np.mean(infeasible)), score])
