@@ -33,6 +33,7 @@ vehicle:
   v_lon_guard: 1.0
   ggv:
     v_switch_mps: 11.11
+    v_switch_high_mps: 12.0
     ax_max_low_mps2: 3.0
     ax_max_high_mps2: 2.5
     ax_min_low_mps2: -4.5
@@ -62,14 +63,31 @@ disturbance:
     - 0.0017
 sim:
   dt: 0.02
-  substeps: 2
+  substeps: 4
   duration_s: 110.0
   off_track_margin_m: 1.0
   h_tolerance: 0.02
   start_s: 0.0
   stop_at_lap: false
-  retime_reference: true
+  actuation: planned_acceleration
+  estimate_window:
+    x_pos: 1
+    y_pos: 1
+    psi: 4
+    v_lon: 2
+    v_lat: 2
+    psi_dot: 3
+    delta_f: 4
+    a: 2
+  reference: arc_length
+  reference_from: 'true'
+  name: paper
   plant: {}
+estimator:
+  name: none
+  window_s: 4.0
+  warmup_s: 1.0
+  model_error_std: {}
 controller:
   name: snmpc
   sigma_assumption: accurate
@@ -88,17 +106,18 @@ controller:
     terminal_factor: 12.5
     slack_l1: 106.7
     slack_l2: 9.9
-    ggv_blend_mps: 2.0
+    brake_at_high_limit: true
     h_first_node: 1
     n_samples: 10
+    pce_points: hammersley
     pce_degree: 2
     var_eps: 1.0e-06
     kappa: 0.42
     n_u: 25
     sigma_w:
-    - 0.75
-    - 0.75
-    - 0.06
+    - 0.8
+    - 0.35
+    - 0.035
     infeasible_slack_tol: 0.5
     infeasible_from_node: 3
     sideslip_max_rad: 0.6
@@ -111,10 +130,13 @@ controller:
     compile: true
     cflags:
     - -O3
+    - -fno-math-errno
+    - -fno-trapping-math
+    - -fassociative-math
+    - -fno-signed-zeros
+    - -freciprocal-math
 adapt:
   mode: uph
-  kappa_default: 0.42
-  n_u_default: 25
 rl:
   switch_fraction: 0.8
   reward_A: 1.0
@@ -124,7 +146,9 @@ rl:
   random_start: true
   ref_stride: 2
   stop_at_lap: true
-  sigma_assumption: accurate
+  tracks: []
+  assumption_factor: []
+  assumption_redraw: episode
 ppo:
   name: default
   learning_rate: 0.0007
@@ -138,12 +162,19 @@ ppo:
   net_arch:
   - 64
   - 64
-  total_steps: 8192
+  total_steps: 100000
   checkpoint_every: 1000
   eval_every: 2000
+  eval_episodes: 3
+  eval_early_stop_penalty_m: 10.0
+  eval_violation_penalty_m: 0.1
+  eval_infeasible_penalty_m: 0.3
+  init_logit: 2.0
+  init_policy: ''
 paths:
-  runs_dir: /root/asnmpc-train3
+  runs_dir: ''
   tracks_dir: ''
   cache_dir: ''
 seed: 0
-tag: ''
+tag: authors
+scenario: ''
