@@ -176,13 +176,19 @@ def test_layout_mismatch_is_a_clear_error(tmp_path):
         check_layout(tmp_path / "missing.zip", layout)
 
 
-def test_shipped_agent_matches_the_environment_layout():
-    from asnmpc.experiments.agents import shipped_policy
+@pytest.mark.parametrize("controller", ["asnmpc", "asnmpc-kappa", "asnmpc-uph", "asnmpc-robust"])
+def test_each_shipped_agent_loads_into_its_evaluation_environment(controller):
+    """Every controller that uses a shipped agent: its job config takes the agent's adapt mode, the policy
+    passes the layout check, and its deterministic action at the start lies in the action space."""
+    from asnmpc.experiments.env_factory import evaluation_config
+    from asnmpc.experiments.jobs import CONTROLLERS, Job, job_config
     from asnmpc.rl.policy import load_policy
 
-    cfg, _ = compose_config(rl_overrides([]))
-    env = build_env(cfg)
-    model = load_policy(shipped_policy("both"), env.layout())
+    (cfg, _), policy = job_config(Job(controller, "accurate", "monteblanco", 0), [])
+    assert policy is not None and policy.parent.name == CONTROLLERS[controller][1]
+    assert cfg.adapt.mode == json.loads((policy.parent / "layout.json").read_text())["action"]["mode"]
+    env = build_env(evaluation_config(cfg))
+    model = load_policy(policy, env.layout())
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action)
