@@ -189,7 +189,10 @@ def eval_(
     spec = {"controllers": list(controller), "scenarios": list(scenario), "tracks": list(track), "seeds": list(range(seeds)),
             "policy": str(policy) if policy else None, "executor": executor}
     resumed = open_study("eval", base, spec, study_label(jobs), resume) if resume is not None else None  # checks only
-    validate(jobs, base)
+    planned, jobs = len(jobs), validate(jobs, base)
+    if len(jobs) < planned:
+        console.print(f"without noise a run does not depend on its seed: {planned - len(jobs)} of {planned} jobs left out "
+                      "(each noise-free group runs its lowest seed)")
     folder = resumed or open_study("eval", base, spec, study_label(jobs), None)
     runs, summary = evaluate(jobs, base, folder, executor, workers, address, reference=reference)
     half = lambda ci: "" if ci != ci else f" ± {ci:.3f}"  # noqa: E731  (no half-width for one seed)

@@ -133,6 +133,45 @@ def test_the_report_judges_the_robust_agent_against_the_standard_one(tmp_path):
     assert "against the standard agent" not in write_report(tmp_path, alone, summarize(alone)).read_text()
 
 
+def test_without_noise_a_run_does_not_depend_on_its_seed_so_one_seed_runs(tmp_path):
+    """The noise is all a job's seed drives: without it, seeds 0 and 1 give the same log, for the static
+    SNMPC and for an agent, so the plan keeps a noise-free group's lowest seed and every seed of a noisy one."""
+    from asnmpc.experiments.evaluate import plan
+    from asnmpc.experiments.jobs import Job, run_job, validate
+
+    base = ["sim.duration_s=1"]
+    jobs = validate(plan(["ssnmpc", "asnmpc"], ["nominal", "accurate"], ["oval"], 3, None), base)
+    assert sorted((j.controller, j.scenario, j.seed) for j in jobs) == sorted(
+        [(c, "nominal", 0) for c in ("ssnmpc", "asnmpc")] + [(c, "accurate", s) for c in ("ssnmpc", "asnmpc") for s in range(3)])
+    for c in ("ssnmpc", "asnmpc"):
+        logs = []
+        for seed in (0, 1):
+            run_job(Job(c, "nominal", "oval", seed), base, tmp_path / f"{c}{seed}")
+            logs.append(pd.read_parquet(tmp_path / f"{c}{seed}" / "log.parquet").drop(columns=["solve_ms", "eval_ms", "qp_ms"]))
+        pd.testing.assert_frame_equal(*logs)
+
+
+def test_a_scenario_run_once_pairs_with_every_seed_of_the_other(tmp_path):
+    """The nominal -> accurate change of the report: one noise-free run against 3 noisy seeds is the paired
+    bootstrap of that run repeated against them, and the header says which scenario ran once."""
+    from asnmpc.analysis.report import write_report
+    from asnmpc.analysis.tables import with_interval
+
+    def run(sc, s, e):
+        return {"controller": "asnmpc", "scenario": sc, "track": "monteblanco", "seed": s, "max_abs_e_lat_m": e, "rms_e_lat_m": 0.1,
+                "p95_abs_e_lat_m": 0.1, "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": 1, "solve_ms_mean": 1.0,
+                "solve_ms_p99": 2.0, "lap_completed": True, "lap_time_s": 100.0, "stop_reason": "duration", "duration_s": 110.0}
+
+    accurate = [1.2, 1.5, 1.1]
+    runs = pd.DataFrame([run("nominal", 0, 1.0)] + [run("accurate", s, e) for s, e in enumerate(accurate)])
+    (tmp_path / "plots").mkdir()
+    report = write_report(tmp_path, runs, summarize(runs)).read_text()
+    gain, lo, hi = paired_bootstrap(np.ones(3), np.array(accurate))
+    assert f"| aSNMPC degradation nominal -> accurate, Monteblanco | 2.8 % | {with_interval(-gain, -hi, -lo, unit=' %')} |" in report
+    assert -gain == pytest.approx(100 * (np.mean(accurate) - 1.0)) and hi > lo
+    assert "3 seed(s) per job (one for `nominal`: without noise a run does not depend on its seed)" in report
+
+
 @pytest.fixture(scope="module")
 def eval_folder(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval")

@@ -37,8 +37,13 @@ def _gain(runs, controller, scenario, track, reference=REFERENCE):
 
 
 def _change(runs, controller, track, from_sc, to_sc):
-    """Relative increase of mean max |e_lat| from one scenario to another (%), paired by seed."""
+    """Relative increase of mean max |e_lat| from one scenario to another (%), paired by seed. A scenario
+    run once (a noise-free one: its run does not depend on the seed) pairs with every seed of the other."""
     a, b = _max_e(runs, controller, from_sc, track), _max_e(runs, controller, to_sc, track)
+    if len(a) == 1 < len(b):
+        a = pd.Series(a.iloc[0], index=b.index)
+    elif len(b) == 1 < len(a):
+        b = pd.Series(b.iloc[0], index=a.index)
     common = a.index.intersection(b.index)
     if len(common) == 0:
         return None
@@ -103,10 +108,13 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned:
         for track in sorted(set(runs.track)):
             rows.append((f"aSNMPC vs tuned static SNMPC (kappa {kappa:g}, n_u {n_u}), accurate, {track}", None,
                          _gain(runs, "asnmpc", "accurate", track, reference=name)))
+    seeds = runs.groupby(["controller", "scenario", "track"])["seed"].nunique()
+    single = sorted(set(seeds[seeds == 1].index.get_level_values("scenario"))) if seeds.max() > 1 else []
+    once = f" (one for {', '.join(f'`{sc}`' for sc in single)}: without noise a run does not depend on its seed)" if single else ""
     lines = [
         "# Ablation report",
         "",
-        f"{runs['seed'].nunique()} seed(s) per job; gains are in the mean over seeds of the max lateral deviation, positive = smaller than the",
+        f"{runs['seed'].nunique()} seed(s) per job{once}; gains are in the mean over seeds of the max lateral deviation, positive = smaller than the",
         "reference, with a paired bootstrap 95 % interval over seeds. Changes between scenarios are increases (%).",
         "",
         "The headline `inaccurate` scenario keeps the authors' fixed default sigma_w = [0.8, 0.35, 0.035] (v_lon, v_lat, psi_dot)",

@@ -62,12 +62,11 @@ def run_ablation(spec: AblationSpec, base: list[str], resume: Path | None, execu
                  on_grid=None) -> tuple[Path, pd.DataFrame, pd.DataFrame, Path]:
     """Validate, open (or resume) the folder, run the grid if asked, then the study; tables, plots, report.
     ``on_grid(name, folder)`` is told the tuned pair. Returns (folder, runs, summary, report path)."""
-    jobs = spec.jobs(list(spec.controllers))
-    grid = spec.grid_jobs() if spec.study == "static-grid" else []
     doc = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(spec).items()}
     study = {**doc, "seeds": spec.seeds, "executor": executor}
     resumed = open_study("ablate", base, study, "tracks", resume) if resume is not None else None  # checks only
-    validate(jobs + grid, base)
+    jobs = validate(spec.jobs(list(spec.controllers)), base)
+    grid = validate(spec.grid_jobs(), base) if spec.study == "static-grid" else []
     folder = resumed or open_study("ablate", base, study, "tracks", None)
     tuned: dict[str, tuple[float, int]] = {}
     if grid:
@@ -79,7 +78,7 @@ def run_ablation(spec: AblationSpec, base: list[str], resume: Path | None, execu
         tuned[name] = parse_static(name)
         if on_grid is not None:
             on_grid(name, folder / "grid")
-        jobs = spec.jobs([*spec.controllers, name])
+        jobs += validate(spec.jobs([name]), base)
     runs, summary = evaluate(jobs, base, folder, executor, workers, address)
     front = None
     if grid:

@@ -74,13 +74,19 @@ def sigma_ranges(d: DisturbanceConfig) -> SigmaRanges:
     return SigmaRanges(out)
 
 
+def noise_free(cfg: AppConfig) -> bool:
+    """Whether the disturbance config has no noise (no sigma range, or every upper bound 0)."""
+    ranges = sigma_ranges(cfg.disturbance)
+    return not ranges.ranges or all(hi == 0 for _, hi in ranges.ranges.values())
+
+
 def build_noise(cfg: AppConfig, seed: int) -> NoiseProcess | None:
     """The noise process of the disturbance config, or None for a noise-free run."""
     ranges = sigma_ranges(cfg.disturbance)
     cfg.sim.check()
     if cfg.disturbance.period_s <= 0:
         raise UserError(f"disturbance.period_s: expected > 0, got {cfg.disturbance.period_s}")
-    if not ranges.ranges or all(hi == 0 for _, hi in ranges.ranges.values()):
+    if noise_free(cfg):
         return None
     n_steps = int(round(cfg.sim.duration_s / cfg.sim.dt))
     return NoiseProcess(ranges, n_steps, cfg.sim.dt, cfg.disturbance.period_s, seed)

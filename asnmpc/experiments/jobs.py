@@ -16,7 +16,7 @@ import numpy as np
 from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.agents import shipped_policy
-from asnmpc.experiments.build import build_controller, build_loop, build_track
+from asnmpc.experiments.build import build_controller, build_loop, build_track, noise_free
 from asnmpc.experiments.config import check_effective, compose_config, to_yaml
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.paths import CONF_DIR
@@ -48,6 +48,11 @@ class Job:
     @property
     def key(self) -> str:
         return f"{self.controller}__{self.scenario}__{Path(self.track).stem}__s{self.seed}"
+
+    @property
+    def group(self) -> tuple[str, str, str, str | None]:
+        """The job without its seed: the runs a summary row aggregates."""
+        return (self.controller, self.scenario, self.track, self.policy)
 
 
 def scenarios() -> list[str]:
@@ -114,18 +119,23 @@ def job_config(job: Job, base: list[str]):
     return (cfg, node), policy
 
 
-def validate(jobs: list[Job], base: list[str]) -> None:
-    """Compose every distinct job config and check policy layouts, before anything runs."""
-    seen = set()
+def validate(jobs: list[Job], base: list[str]) -> list[Job]:
+    """Compose every distinct job config and check policy layouts, before anything runs. Returns the jobs
+    to run: without noise the seed changes nothing (the noise is all it seeds), so such a job runs its
+    group's lowest seed only, and the tables pair that one run with every seed of a noisy scenario."""
+    quiet: dict[tuple, bool] = {}
     for job in jobs:
-        sig = (job.controller, job.scenario, job.track, job.policy)
-        if sig in seen:
+        if job.group in quiet:
             continue
-        seen.add(sig)
         (cfg, _), policy = job_config(job, base)
         build_track(cfg)
         if policy is not None:
             load_policy(policy, build_env(evaluation_config(cfg)).layout())
+        quiet[job.group] = noise_free(cfg)
+    lowest: dict[tuple, int] = {}
+    for job in jobs:
+        lowest[job.group] = min(lowest.get(job.group, job.seed), job.seed)
+    return [j for j in jobs if not quiet[j.group] or j.seed == lowest[j.group]]
 
 
 def run_job(job: Job, base: list[str], folder: Path) -> dict:
