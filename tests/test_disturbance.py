@@ -35,3 +35,8 @@ def test_sigmas_in_range_redrawn_every_period_and_noise_has_that_spread():
 def test_bad_ranges(bad, msg):
     with pytest.raises(UserError, match=msg):
         SigmaRanges(bad)
+
+
+def test_noise_free_means_no_range_or_every_upper_bound_zero():
+    assert SigmaRanges({}).noise_free and SigmaRanges({"v_lon": (0.0, 0.0), "v_lat": (0.0, 0.0)}).noise_free
+    assert not SigmaRanges({"v_lon": (0.0, 0.0), "v_lat": (0.0, 0.1)}).noise_free

@@ -76,8 +76,7 @@ def sigma_ranges(d: DisturbanceConfig) -> SigmaRanges:
 
 def noise_free(cfg: AppConfig) -> bool:
     """Whether the disturbance config has no noise (no sigma range, or every upper bound 0)."""
-    ranges = sigma_ranges(cfg.disturbance)
-    return not ranges.ranges or all(hi == 0 for _, hi in ranges.ranges.values())
+    return sigma_ranges(cfg.disturbance).noise_free
 
 
 def build_noise(cfg: AppConfig, seed: int) -> NoiseProcess | None:
@@ -86,7 +85,7 @@ def build_noise(cfg: AppConfig, seed: int) -> NoiseProcess | None:
     cfg.sim.check()
     if cfg.disturbance.period_s <= 0:
         raise UserError(f"disturbance.period_s: expected > 0, got {cfg.disturbance.period_s}")
-    if noise_free(cfg):
+    if ranges.noise_free:
         return None
     n_steps = int(round(cfg.sim.duration_s / cfg.sim.dt))
     return NoiseProcess(ranges, n_steps, cfg.sim.dt, cfg.disturbance.period_s, seed)

@@ -124,7 +124,9 @@ def validate(jobs: list[Job], base: list[str]) -> list[Job]:
     to run: without noise the seed changes nothing (the noise is all it seeds), so such a job runs its
     group's lowest seed only, and the tables pair that one run with every seed of a noisy scenario."""
     quiet: dict[tuple, bool] = {}
+    lowest: dict[tuple, int] = {}
     for job in jobs:
+        lowest[job.group] = min(lowest.get(job.group, job.seed), job.seed)
         if job.group in quiet:
             continue
         (cfg, _), policy = job_config(job, base)
@@ -132,9 +134,6 @@ def validate(jobs: list[Job], base: list[str]) -> list[Job]:
         if policy is not None:
             load_policy(policy, build_env(evaluation_config(cfg)).layout())
         quiet[job.group] = noise_free(cfg)
-    lowest: dict[tuple, int] = {}
-    for job in jobs:
-        lowest[job.group] = min(lowest.get(job.group, job.seed), job.seed)
     return [j for j in jobs if not quiet[j.group] or j.seed == lowest[j.group]]
 
 

@@ -42,6 +42,11 @@ class SigmaRanges:
             if hi < lo:
                 raise UserError(f"disturbance.sigma.{k}: reversed range [{lo}, {hi}]; expected lo <= hi")
 
+    @property
+    def noise_free(self) -> bool:
+        """No range, or every upper bound 0: no noise at all."""
+        return all(hi == 0 for _, hi in self.ranges.values())
+
 
 class NoiseProcess:
     """Pre-drawn noise for a run of ``n_steps`` steps of ``dt`` seconds."""
