@@ -276,7 +276,8 @@ def test_evaluation_counts_each_episodes_intervals_on_its_own_worker(tmp_path):
 
 
 def test_an_older_evaluation_file_gains_the_interval_columns(tmp_path):
-    """A training resumed from an older asnmpc's folder appends to eval.csv under the new header, the old rows' counts empty."""
+    """A training resumed from an older asnmpc's folder appends to eval.csv under the new header, the old rows' counts empty,
+    with csv.writer's line endings throughout."""
     from asnmpc.rl.selection import EVAL_COLUMNS, append_eval_row
 
     (tmp_path / "eval.csv").write_text("num_timesteps,eval_return,mean_max_abs_e_lat_m,early_stops,score\n0,20.5,1.4,0,1.4\n")
@@ -284,6 +285,24 @@ def test_an_older_evaluation_file_gains_the_interval_columns(tmp_path):
     rows = pd.read_csv(tmp_path / "eval.csv")
     assert list(rows.columns) == EVAL_COLUMNS and rows["num_timesteps"].tolist() == [0, 2000]
     assert rows["score"].tolist() == [1.4, 1.4] and rows["violated_intervals"].isna().tolist() == [True, False]
+    assert all(ln.endswith(b"\r\n") for ln in (tmp_path / "eval.csv").read_bytes().splitlines(keepends=True))
+
+
+def test_rewinding_the_logs_to_a_checkpoint_keeps_their_rows_up_to_it_and_their_line_endings(tmp_path):
+    """A resume drops what was logged after its checkpoint; the rows it keeps are byte for byte those written."""
+    from asnmpc.rl.checkpoint import MONITOR_HEADER_LINES, rewind_logs
+    from asnmpc.rl.selection import append_eval_row
+
+    for n in (0, 2000, 4000):
+        append_eval_row(tmp_path / "eval.csv", [n, 20.0, 1.3, 0, 2.0, 0.0, 1.5])
+    monitor = ['#{"t_start": 0}\r\n', "r,l,t\r\n", "11.1,24,15.4\r\n", "12.5,30,31.0\r\n"]
+    assert MONITOR_HEADER_LINES == 2
+    (tmp_path / "monitor.monitor.csv").write_bytes("".join(monitor).encode())
+    written = (tmp_path / "eval.csv").read_bytes()
+    rewind_logs(tmp_path, {"num_timesteps": 2000, "monitor_rows": 1})
+    kept = (tmp_path / "eval.csv").read_bytes()
+    assert pd.read_csv(tmp_path / "eval.csv")["num_timesteps"].tolist() == [0, 2000] and written.startswith(kept)
+    assert (tmp_path / "monitor.monitor.csv").read_bytes() == "".join(monitor[:3]).encode()
 
 
 def test_episodes_on_random_and_named_tracks():

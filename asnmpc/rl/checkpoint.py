@@ -121,11 +121,16 @@ class AtomicCheckpoint(BaseCallback):
         self._saved_block = n // self.every
 
 
+def _lines(path: Path) -> list[str]:
+    """The lines of ``path`` with their own endings (a CSV writer's ``\\r\\n`` stays what it is)."""
+    return path.read_bytes().decode().splitlines(keepends=True)
+
+
 def _keep_rows(path: Path, column: str, up_to: int, header_lines: int = 1) -> None:
     """Drop the rows of the CSV ``path`` whose ``column`` exceeds ``up_to`` (atomically)."""
     if not path.is_file():
         return
-    lines = path.read_text().splitlines(keepends=True)
+    lines = _lines(path)
     col = next(csv.reader([lines[header_lines - 1]])).index(column) if len(lines) >= header_lines else 0
     kept = [ln for ln in lines[header_lines:] if float(next(csv.reader([ln]))[col]) <= up_to]
     write_text_atomic(path, "".join(lines[:header_lines] + kept))
@@ -136,7 +141,7 @@ def rewind_logs(folder: Path, state: dict) -> None:
     n = state["num_timesteps"]
     monitor = folder / "monitor.monitor.csv"
     if monitor.is_file():
-        lines = monitor.read_text().splitlines(keepends=True)
+        lines = _lines(monitor)
         write_text_atomic(monitor, "".join(lines[: MONITOR_HEADER_LINES + state["monitor_rows"]]))
     _keep_rows(folder / "eval.csv", "num_timesteps", n)
     progress, before = folder / "logs" / "progress.csv", folder / "logs" / f"progress.before-{n}.csv"

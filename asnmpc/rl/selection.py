@@ -43,7 +43,7 @@ def append_eval_row(path: Path, row: list) -> None:
         with open(path, newline="") as f:
             header = next(csv.reader(f), [])
         if header != EVAL_COLUMNS:
-            write_text_atomic(path, pd.read_csv(path).reindex(columns=EVAL_COLUMNS).to_csv(index=False))
+            write_text_atomic(path, pd.read_csv(path).reindex(columns=EVAL_COLUMNS).to_csv(index=False, lineterminator="\r\n"))  # csv.writer's endings
     with open(path, "a", newline="") as f:
         w = csv.writer(f)
         if new:
