@@ -166,7 +166,7 @@ def simulate(
 def eval_(
     track: list[str] = typer.Option(["modena"], help="Track(s); repeat the option for several."),
     scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, inaccurate-low, inaccurate-high, feasibility (repeatable)."),
-    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help="nmpc, ssnmpc, ssnmpc-k<kappa>-n<n_u>, asnmpc, asnmpc-kappa, asnmpc-uph, asnmpc-robust, ssnmpc-est, asnmpc-est (repeatable)."),
+    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help="nmpc, ssnmpc, ssnmpc-k<kappa>-n<n_u>, asnmpc, asnmpc-kappa, asnmpc-uph, asnmpc-robust, asnmpc-tracks, ssnmpc-est, asnmpc-est (repeatable)."),
     seeds: int = typer.Option(5, help="Seeds per job; every controller faces the same noise for a seed."),
     policy: Optional[Path] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents)."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
@@ -216,7 +216,7 @@ def eval_(
 def ablate(
     seeds: int = typer.Option(5, help="Seeds per job."),
     quick: bool = typer.Option(False, help="Check the pipeline: 20 s runs, 1 seed, monteblanco and modena, nominal and accurate."),
-    controller: Optional[list[str]] = typer.Option(None, help="Override the controllers (default: ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph, ssnmpc-est, asnmpc-est, asnmpc-robust)."),
+    controller: Optional[list[str]] = typer.Option(None, help="Override the controllers (default: ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph, ssnmpc-est, asnmpc-est, asnmpc-robust, asnmpc-tracks)."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address."),

@@ -112,10 +112,11 @@ def test_paired_difference_interval_holds_the_mean_difference():
     assert lo < 1.0 < hi
 
 
-def test_the_report_judges_the_robust_agent_against_the_standard_one(tmp_path):
-    """Synthetic runs: the robust agent tracks 10 % closer under `inaccurate` with 3 fewer violations per run,
-    on each seed; the section gives exactly that, and it is absent when the robust agent did not run."""
-    from asnmpc.analysis.report import write_report
+@pytest.mark.parametrize("variant", ["asnmpc-robust", "asnmpc-tracks"])
+def test_the_report_judges_each_variant_agent_against_the_standard_one(tmp_path, variant):
+    """Synthetic runs: the variant agent tracks 10 % closer under `inaccurate` with 3 fewer violations per run,
+    on each seed; its section gives exactly that, and it is absent when the variant did not run."""
+    from asnmpc.analysis.report import VARIANTS, write_report
 
     def run(c, sc, s, e, v):
         return {"controller": c, "scenario": sc, "track": "monteblanco", "seed": s, "max_abs_e_lat_m": e, "rms_e_lat_m": 0.1,
@@ -124,10 +125,11 @@ def test_the_report_judges_the_robust_agent_against_the_standard_one(tmp_path):
 
     e = [1.0, 1.5, 2.0, 1.2]
     runs = pd.DataFrame([run("asnmpc", "inaccurate", s, x, 10 + s) for s, x in enumerate(e)]
-                        + [run("asnmpc-robust", "inaccurate", s, 0.9 * x, 7 + s) for s, x in enumerate(e)])
+                        + [run(variant, "inaccurate", s, 0.9 * x, 7 + s) for s, x in enumerate(e)])
     (tmp_path / "plots").mkdir()
     report = write_report(tmp_path, runs, summarize(runs)).read_text()
-    assert "against the standard agent" in report
+    assert f"## {VARIANTS[variant]} (`{variant}`) against the standard agent" in report
+    assert report.count("against the standard agent") == 1
     assert "| inaccurate | monteblanco | 4 | 1.425, 1.282 | 10.0 % [10.0, 10.0] | 11.5, 8.5 | -3.0 [-3.0, -3.0] |" in report
     alone = runs[runs.controller == "asnmpc"]
     assert "against the standard agent" not in write_report(tmp_path, alone, summarize(alone)).read_text()

@@ -176,7 +176,7 @@ def test_layout_mismatch_is_a_clear_error(tmp_path):
         check_layout(tmp_path / "missing.zip", layout)
 
 
-@pytest.mark.parametrize("controller", ["asnmpc", "asnmpc-kappa", "asnmpc-uph", "asnmpc-robust"])
+@pytest.mark.parametrize("controller", ["asnmpc", "asnmpc-kappa", "asnmpc-uph", "asnmpc-robust", "asnmpc-tracks"])
 def test_each_shipped_agent_loads_into_its_evaluation_environment(controller):
     """Every controller that uses a shipped agent: its job config takes the agent's adapt mode, the policy
     passes the layout check, and its deterministic action at the start lies in the action space."""

@@ -57,22 +57,26 @@ def _fmt(x) -> str:
     return with_interval(*x, unit=" %")
 
 
-ROBUST, STANDARD = "asnmpc-robust", "asnmpc"  # the agent trained under wrong assumptions, and the one it is judged against
+STANDARD = "asnmpc"  # the standard agent, which each variant agent is judged against
+VARIANTS = {  # controller -> what the agent does differently from the standard one
+    "asnmpc-robust": "The agent trained under wrong assumptions",
+    "asnmpc-tracks": "The agent trained on random layouts",
+}
 
 
-def _robust_section(runs: pd.DataFrame) -> list[str]:
-    """Markdown lines: the robust agent against the standard one, per scenario and track, on tracking and
+def _variant_section(runs: pd.DataFrame, variant: str) -> list[str]:
+    """Markdown lines: a variant agent against the standard one, per scenario and track, on tracking and
     constraints (paired by seed); none when the study ran only one of them."""
-    pair = runs[runs.controller.isin([STANDARD, ROBUST])]
-    if set(pair.controller) != {STANDARD, ROBUST}:
+    pair = runs[runs.controller.isin([STANDARD, variant])]
+    if set(pair.controller) != {STANDARD, variant}:
         return []
     vs = summarize(pair, reference=STANDARD).set_index(["controller", "scenario", "track"])
-    lines = ["", f"## The agent trained under wrong assumptions (`{ROBUST}`) against the standard agent (`{STANDARD}`)", "",
-             "Paired by seed: the gain in mean max |e_lat| (positive = the robust agent tracks closer) and the difference in true-h",
+    lines = ["", f"## {VARIANTS[variant]} (`{variant}`) against the standard agent (`{STANDARD}`)", "",
+             f"Paired by seed: the gain in mean max |e_lat| (positive = `{variant}` tracks closer) and the difference in true-h",
              "violations per run (negative = fewer), each with its bootstrap 95 % interval.", "",
-             f"| scenario | track | seeds | max abs e_lat (m): {STANDARD}, {ROBUST} | gain | violations per run: {STANDARD}, {ROBUST} | difference |",
+             f"| scenario | track | seeds | max abs e_lat (m): {STANDARD}, {variant} | gain | violations per run: {STANDARD}, {variant} | difference |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
-    for (sc, tr), r in vs.loc[ROBUST].iterrows():
+    for (sc, tr), r in vs.loc[variant].iterrows():
         std = vs.loc[(STANDARD, sc, tr)]
         gain = with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi, unit=" %")
         diff = with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi, spec="+.1f")
@@ -141,7 +145,8 @@ def write_report(folder: Path, runs: pd.DataFrame, summary: pd.DataFrame, tuned:
         for _, r in pareto[pareto.kind != "static grid"].iterrows():
             lines.append(f"| {r.controller} | {r.constraint_violations:.1f} ± {np.nan_to_num(r.constraint_violations_ci95):.1f} | "
                          f"{r.max_abs_e_lat_m:.2f} ± {np.nan_to_num(r.max_abs_e_lat_m_ci95):.2f} | {r.position} |")
-    lines += _robust_section(runs)
+    for variant in VARIANTS:
+        lines += _variant_section(runs, variant)
     if (folder / "recovery.csv").is_file():  # written with the study's tables (``evaluate.write_tables``)
         rec = pd.read_csv(folder / "recovery.csv")
         lines += ["", "## The online noise estimate: share of the inaccurate assumption's loss won back", "",

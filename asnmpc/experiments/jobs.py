@@ -34,6 +34,8 @@ CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
     "asnmpc-est": (["controller=snmpc", "estimator=innovation", "controller.sigma_assumption=estimated"], "both"),
     # The agent trained under wrong assumptions (rl.assumption_factor).
     "asnmpc-robust": (["controller=snmpc"], "both-robust"),
+    # The agent trained on random layouts (rl.tracks=[random]).
+    "asnmpc-tracks": (["controller=snmpc"], "both-tracks"),
 }
 
 
