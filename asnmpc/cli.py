@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from asnmpc.errors import UserError
+from asnmpc.experiments.controllers import ABLATION_DEFAULTS, CONTROLLERS, STATIC_PATTERN
 from asnmpc.threads import pin_blas_env
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Adaptive stochastic NMPC experiment runner.")
@@ -166,7 +167,7 @@ def simulate(
 def eval_(
     track: list[str] = typer.Option(["modena"], help="Track(s); repeat the option for several."),
     scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, inaccurate-low, inaccurate-high, feasibility (repeatable)."),
-    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help="nmpc, ssnmpc, ssnmpc-k<kappa>-n<n_u>, asnmpc, asnmpc-kappa, asnmpc-uph, asnmpc-robust, asnmpc-tracks, ssnmpc-est, asnmpc-est (repeatable)."),
+    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help=f"{', '.join(CONTROLLERS)}, or {STATIC_PATTERN} (repeatable)."),
     seeds: int = typer.Option(5, help="Seeds per job; every controller faces the same noise for a seed."),
     policy: Optional[Path] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents)."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
@@ -216,7 +217,7 @@ def eval_(
 def ablate(
     seeds: int = typer.Option(5, help="Seeds per job."),
     quick: bool = typer.Option(False, help="Check the pipeline: 20 s runs, 1 seed, monteblanco and modena, nominal and accurate."),
-    controller: Optional[list[str]] = typer.Option(None, help="Override the controllers (default: ssnmpc, asnmpc, asnmpc-kappa, asnmpc-uph, ssnmpc-est, asnmpc-est, asnmpc-robust, asnmpc-tracks)."),
+    controller: Optional[list[str]] = typer.Option(None, help=f"Override the controllers (default: {', '.join(ABLATION_DEFAULTS)})."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address."),
@@ -228,11 +229,11 @@ def ablate(
     """The paper's study: controllers x {nominal, accurate, inaccurate} x {monteblanco, modena, lvms} x seeds,
     plus the feasibility, inaccurate-low and inaccurate-high scenarios on monteblanco; tables, plots and
     report.md beside the paper's numbers."""
-    from asnmpc.experiments.ablate import CONTROLLERS, AblationSpec, run_ablation
+    from asnmpc.experiments.ablate import AblationSpec, run_ablation
 
     if seeds < 1:
         raise UserError(f"--seeds: expected at least 1, got {seeds}")
-    spec = AblationSpec(study, tuple(controller or CONTROLLERS), seeds, seeds if grid_seeds is None else grid_seeds, quick)
+    spec = AblationSpec(study, tuple(controller or ABLATION_DEFAULTS), seeds, seeds if grid_seeds is None else grid_seeds, quick)
     base = (["sim.duration_s=20"] if quick else []) + list(overrides or [])
     folder, runs, summary, report = run_ablation(
         spec, base, resume, executor, workers, address,

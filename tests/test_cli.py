@@ -130,8 +130,7 @@ def test_the_help_names_every_controller_and_the_ablation_defaults():
     from typer.testing import CliRunner
 
     from asnmpc.cli import app
-    from asnmpc.experiments.ablate import CONTROLLERS as ABLATE_DEFAULTS
-    from asnmpc.experiments.jobs import CONTROLLERS
+    from asnmpc.experiments.controllers import ABLATION_DEFAULTS, CONTROLLERS
 
     def option_help(command: str) -> str:
         out = CliRunner().invoke(app, [command, "--help"], env={"COLUMNS": "400"}).output
@@ -139,4 +138,5 @@ def test_the_help_names_every_controller_and_the_ablation_defaults():
 
     named = set(option_help("eval").replace(",", " ").split())
     assert set(CONTROLLERS) <= named
-    assert f"(default: {', '.join(ABLATE_DEFAULTS)})" in option_help("ablate")
+    assert f"(default: {', '.join(ABLATION_DEFAULTS)})" in option_help("ablate")
+    assert set(ABLATION_DEFAULTS) <= set(CONTROLLERS)

@@ -180,8 +180,9 @@ def test_layout_mismatch_is_a_clear_error(tmp_path):
 def test_each_shipped_agent_loads_into_its_evaluation_environment(controller):
     """Every controller that uses a shipped agent: its job config takes the agent's adapt mode, the policy
     passes the layout check, and its deterministic action at the start lies in the action space."""
+    from asnmpc.experiments.controllers import CONTROLLERS
     from asnmpc.experiments.env_factory import evaluation_config
-    from asnmpc.experiments.jobs import CONTROLLERS, Job, job_config
+    from asnmpc.experiments.jobs import Job, job_config
     from asnmpc.rl.policy import load_policy
 
     (cfg, _), policy = job_config(Job(controller, "accurate", "monteblanco", 0), [])

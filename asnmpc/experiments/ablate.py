@@ -18,7 +18,6 @@ from asnmpc.experiments.jobs import parse_static, validate
 from asnmpc.experiments.static_grid import best_static, grid_controllers, grid_table
 
 STUDIES = ("paper", "static-grid")
-CONTROLLERS = ["ssnmpc", "asnmpc", "asnmpc-kappa", "asnmpc-uph", "ssnmpc-est", "asnmpc-est", "asnmpc-robust", "asnmpc-tracks"]
 
 
 @dataclass(frozen=True)

@@ -18,25 +18,10 @@ from asnmpc.errors import UserError
 from asnmpc.experiments.agents import shipped_policy
 from asnmpc.experiments.build import build_controller, build_loop, build_track, noise_free
 from asnmpc.experiments.config import check_effective, compose_config, to_yaml
+from asnmpc.experiments.controllers import CONTROLLERS, STATIC_PATTERN
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
-
-# name -> (config overrides, shipped agent or None)
-CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
-    "nmpc": (["controller=nmpc"], None),
-    "ssnmpc": (["controller=snmpc", "adapt=none"], None),
-    "asnmpc": (["controller=snmpc"], "both"),
-    "asnmpc-kappa": (["controller=snmpc"], "kappa"),
-    "asnmpc-uph": (["controller=snmpc"], "uph"),
-    # The SNMPC assuming the online noise estimate (the scenario's sigma_w until it is ready), static and adaptive.
-    "ssnmpc-est": (["controller=snmpc", "adapt=none", "estimator=innovation", "controller.sigma_assumption=estimated"], None),
-    "asnmpc-est": (["controller=snmpc", "estimator=innovation", "controller.sigma_assumption=estimated"], "both"),
-    # The agent trained under wrong assumptions (rl.assumption_factor).
-    "asnmpc-robust": (["controller=snmpc"], "both-robust"),
-    # The agent trained on random layouts (rl.tracks=[random]).
-    "asnmpc-tracks": (["controller=snmpc"], "both-tracks"),
-}
 
 
 @dataclass(frozen=True)
@@ -75,7 +60,7 @@ def static_name(kappa: float, n_u: int) -> str:
 
 
 def parse_static(name: str) -> tuple[float, int] | None:
-    """(kappa, n_u) of a parametric ``ssnmpc-k<kappa>-n<n_u>`` name, else None."""
+    """(kappa, n_u) of a parametric ``STATIC_PATTERN`` name, else None."""
     parts = name.split("-")
     if len(parts) == 3 and parts[0] == "ssnmpc" and parts[1][:1] == "k" and parts[2][:1] == "n":
         try:
@@ -86,14 +71,14 @@ def parse_static(name: str) -> tuple[float, int] | None:
 
 
 def controller_overrides(name: str) -> list[str]:
-    """Config overrides of a controller name, including the parametric ``ssnmpc-k<kappa>-n<n_u>``."""
+    """Config overrides of a controller name, including the parametric ``STATIC_PATTERN``."""
     if name in CONTROLLERS:
         return list(CONTROLLERS[name][0])
     static = parse_static(name)
     if static is not None:
         kappa, n_u = static
         return ["controller=snmpc", "adapt=none", f"controller.mpc.kappa={kappa}", f"controller.mpc.n_u={n_u}"]
-    raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, or ssnmpc-k<kappa>-n<n_u>)")
+    raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, or {STATIC_PATTERN})")
 
 
 def policy_for(job: Job) -> Path | None:

@@ -1,0 +1,25 @@
+"""The controller names of ``eval`` and ``ablate``: their config overrides and shipped agents.
+
+Plain data with no imports, so that the CLI's help texts are built from it without loading the
+experiment modules.
+"""
+
+from __future__ import annotations
+
+# name -> (config overrides, shipped agent or None)
+CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
+    "nmpc": (["controller=nmpc"], None),
+    "ssnmpc": (["controller=snmpc", "adapt=none"], None),
+    "asnmpc": (["controller=snmpc"], "both"),
+    "asnmpc-kappa": (["controller=snmpc"], "kappa"),
+    "asnmpc-uph": (["controller=snmpc"], "uph"),
+    # The SNMPC assuming the online noise estimate (the scenario's sigma_w until it is ready), static and adaptive.
+    "ssnmpc-est": (["controller=snmpc", "adapt=none", "estimator=innovation", "controller.sigma_assumption=estimated"], None),
+    "asnmpc-est": (["controller=snmpc", "estimator=innovation", "controller.sigma_assumption=estimated"], "both"),
+    # The agent trained under wrong assumptions (rl.assumption_factor).
+    "asnmpc-robust": (["controller=snmpc"], "both-robust"),
+    # The agent trained on random layouts (rl.tracks=[random]).
+    "asnmpc-tracks": (["controller=snmpc"], "both-tracks"),
+}
+STATIC_PATTERN = "ssnmpc-k<kappa>-n<n_u>"  # a static SNMPC with its own kappa and n_u (``jobs.parse_static``)
+ABLATION_DEFAULTS = ["ssnmpc", "asnmpc", "asnmpc-kappa", "asnmpc-uph", "ssnmpc-est", "asnmpc-est", "asnmpc-robust", "asnmpc-tracks"]
