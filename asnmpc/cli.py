@@ -10,8 +10,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from asnmpc.errors import UserError
+from asnmpc.errors import Interrupted, UserError
 from asnmpc.experiments.controllers import ABLATION_DEFAULTS, CONTROLLERS, STATIC_PATTERN
+from asnmpc.signals import interrupt_on_sigterm
 from asnmpc.threads import pin_blas_env
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Adaptive stochastic NMPC experiment runner.")
@@ -419,13 +420,18 @@ def _bench_estimator(seeds: int, workers: Optional[int], out: Optional[Path], ov
 
 
 def main() -> None:
-    """Entry point: a user's mistake is one line on stderr and exit code 2."""
+    """Entry point: a user's mistake is one line on stderr and exit code 2; a stopped training or study (Ctrl-C,
+    SIGTERM) says how to continue it and exits 130."""
     pin_blas_env()  # before numpy is imported by any command
+    interrupt_on_sigterm()
     try:
         app()
     except UserError as e:
         err_console.print(f"error: {e}", markup=False, highlight=False, soft_wrap=True)
         sys.exit(2)
+    except Interrupted as e:
+        err_console.print(str(e), markup=False, highlight=False, soft_wrap=True)
+        sys.exit(130)
 
 
 if __name__ == "__main__":

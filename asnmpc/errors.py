@@ -8,3 +8,7 @@ class UserError(Exception):
 class WorkerLost(UserError):
     """An environment worker died (its process killed, its node lost): the training stops with one line that
     says where it can be resumed from."""
+
+
+class Interrupted(Exception):
+    """The user stopped a command (Ctrl-C, SIGTERM): the CLI prints how to continue as one line and exits 130."""

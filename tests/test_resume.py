@@ -106,3 +106,56 @@ def test_a_killed_training_resumes_to_the_uninterrupted_policy(tmp_path):
     progress_before = pd.read_csv(folder / "logs" / f"progress.before-{at_kill}.csv")
     assert progress_before["time/total_timesteps"].max() <= at_kill
     assert pd.read_csv(folder / "logs" / "progress.csv")["time/total_timesteps"].min() > at_kill
+
+
+def _stop_with_sigterm(args: list[str], ready, stderr_file, settle_s: float = 0.0) -> tuple[int, float]:
+    """Start the CLI with ``args`` in its own process group, send SIGTERM to the whole group (as ``kill -TERM
+    -<pgid>`` does) ``settle_s`` after ``ready()`` holds; (exit code, seconds from the signal to the exit).
+    Asserts that no process of the group is left."""
+    with open(stderr_file, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "asnmpc.cli", *args], stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+        t0 = time.monotonic()
+        while not ready():
+            assert proc.poll() is None, "the run finished before it could be stopped"
+            assert time.monotonic() - t0 < 600
+            time.sleep(0.05)
+        time.sleep(settle_s)
+        assert proc.poll() is None, "the run finished before it could be stopped"
+        os.killpg(proc.pid, signal.SIGTERM)
+        t_signal = time.monotonic()
+        rc = proc.wait(timeout=120)
+        waited = time.monotonic() - t_signal
+    time.sleep(0.5)
+    try:
+        os.killpg(proc.pid, 0)
+        raise AssertionError("a worker of the stopped command is still running")
+    except ProcessLookupError:
+        pass
+    return rc, waited
+
+
+def test_a_training_stopped_by_sigterm_says_where_to_continue(tmp_path):
+    """Two worker processes: the trainer closes them, none prints a traceback, and the one line names the
+    checkpoint's step and the command that continues from it."""
+    tiny = ["train", "--n-envs", "2", "--steps", "400", "ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=16",
+            "ppo.eval_every=0", "rl.time_limit_s=3", "sim.duration_s=6", "controller.mpc.N=12", "controller.mpc.n_u=8", f"paths.runs_dir={tmp_path}"]
+    state = lambda: next(iter(tmp_path.glob("train/*/checkpoints/state.json")), None)  # noqa: E731
+    rc, _ = _stop_with_sigterm(tiny, lambda: state() is not None and json.loads(state().read_text())["num_timesteps"] >= 16, tmp_path / "err")
+    stderr = (tmp_path / "err").read_text()
+    folder, steps = state().parent.parent, json.loads(state().read_text())["num_timesteps"]
+    assert rc == 130, stderr
+    assert "Traceback" not in stderr
+    assert f"checkpoint at step {steps} with asnmpc train --resume {folder}" in stderr.splitlines()[-1]
+
+
+def test_an_eval_stopped_by_sigterm_ends_its_running_jobs_and_says_how_to_finish(tmp_path):
+    """Jobs of a 110 s closed loop (tens of seconds each) on two pool workers: the command ends within seconds of
+    the signal, not when its running jobs would, and names the folder to resume."""
+    args = ["eval", "--track", "modena", "--controller", "ssnmpc", "--seeds", "4", "--workers", "2", f"paths.runs_dir={tmp_path}"]
+    rc, waited = _stop_with_sigterm(args, lambda: any(tmp_path.glob("eval/*/plan.json")), tmp_path / "err", settle_s=3.0)
+    stderr = (tmp_path / "err").read_text()
+    (folder,) = (tmp_path / "eval").iterdir()
+    assert rc == 130, stderr
+    assert "Traceback" not in stderr and not (folder / "runs.csv").exists()
+    assert waited < 10.0
+    assert f"of 4 jobs finished in {folder}: run the rest with asnmpc eval --resume {folder}" in stderr.splitlines()[-1]

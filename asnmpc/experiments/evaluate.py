@@ -10,7 +10,7 @@ import pandas as pd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from asnmpc.atomic import write_atomic, write_text_atomic
-from asnmpc.errors import UserError
+from asnmpc.errors import Interrupted, UserError
 from asnmpc.analysis import plots
 from asnmpc.experiments.build import build_track, runs_root
 from asnmpc.experiments.config import compose_config, to_yaml
@@ -19,6 +19,8 @@ from asnmpc.experiments.jobs import Job, run_job
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.analysis.tables import REFERENCE, collect_runs, recovery, summarize
 from asnmpc.vehicle.ggv import Ggv
+
+PLAN = "plan.json"  # what a study runs (``open_study``)
 
 
 def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds: int, policy: str | None) -> list[Job]:
@@ -40,8 +42,15 @@ def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, worke
     cols = (TextColumn("jobs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*cols, transient=True, disable=not show) as bar:
         task = bar.add_task("jobs", total=len(jobs), completed=len(jobs) - len(pending))
-        for _ in run_all(_run, args, executor, workers, address):
-            bar.advance(task)
+        try:
+            for _ in run_all(_run, args, executor, workers, address):
+                bar.advance(task)
+        except KeyboardInterrupt:
+            done = sum((folder / "jobs" / j.key / "summary.json").is_file() for j in jobs)
+            study = next(p for p in (folder, *folder.parents) if (p / PLAN).is_file())
+            command = json.loads((study / PLAN).read_text())["command"]
+            raise Interrupted(f"stopped with {done} of {len(jobs)} jobs finished in {folder}: run the rest with "
+                              f"asnmpc {command} --resume {study} and the options it was started with") from None
 
 
 def write_tables(folder: Path, reference: str = REFERENCE) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -86,9 +95,6 @@ def draw(folder: Path, runs: pd.DataFrame, base: list[str]) -> list[Path]:
                     for c, gc in g.groupby("controller")}
         out.append(plots.boxplots({f"{sc} / {tr}": all_logs}, Path(f"{stem}_boxplot.png")))
     return out
-
-
-PLAN = "plan.json"
 
 
 def open_study(command: str, base: list[str], spec: dict, label: str, resume: Path | None) -> Path:

@@ -12,6 +12,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from asnmpc.cluster import connect_ray
 from asnmpc.errors import UserError
+from asnmpc.signals import leave_signals_to_parent, stop_children
 from asnmpc.threads import single_thread
 
 EXECUTORS = ("local", "ray", "slurm")
@@ -33,10 +34,15 @@ def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", worker
             for a in args:
                 yield fn(*a)
             return
-        with ProcessPoolExecutor(max_workers=workers, initializer=single_thread) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker) as pool:
             futures = [pool.submit(fn, *a) for a in args]
-            for f in as_completed(futures):
-                yield f.result()
+            try:
+                for f in as_completed(futures):
+                    yield f.result()
+            except KeyboardInterrupt:  # the running jobs end now, the others never start
+                stop_children()
+                pool.shutdown(cancel_futures=True)
+                raise
     elif executor == "ray":
         ray = connect_ray(address)
         remote = ray.remote(num_cpus=1)(fn)
@@ -56,3 +62,9 @@ def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", worker
             yield j.result()
     else:
         raise UserError(f"unknown executor '{executor}' (known: {', '.join(EXECUTORS)})")
+
+
+def _pool_worker() -> None:
+    """A local pool worker: one solver thread; Ctrl-C and SIGTERM are the parent's (``asnmpc.signals``)."""
+    leave_signals_to_parent(terminable=True)  # first: importing torch takes seconds
+    single_thread()

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
-from asnmpc.errors import UserError, WorkerLost
+from asnmpc.errors import Interrupted, UserError, WorkerLost
 from asnmpc.experiments.agents import AGENTS_DIR, policy_files, shipped_policy
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
@@ -127,9 +127,18 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
               init_logits=init, init_params=init_params, score=score, say=say,
               executor=executor, address=address, **dict(zip(("best_name", "final_name"), policy_files(folder))))
     except WorkerLost as e:
-        steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]
-        raise WorkerLost(f"{e}; the training stopped: continue it from its checkpoint at step {steps} with "
-                         f"asnmpc train --resume {folder}") from None
+        raise WorkerLost(f"{e}; the training stopped: {_continue_hint(folder)}") from None
+    except KeyboardInterrupt:
+        raise Interrupted(f"training stopped: {_continue_hint(folder)}") from None
     finally:
         learning_curve(folder, folder / "learning_curve.png")
     return folder
+
+
+def _continue_hint(folder: Path) -> str:
+    """How to go on with the training in ``folder`` from its last checkpoint."""
+    state = folder / "checkpoints" / "state.json"
+    if not state.is_file():
+        return f"it stopped before its first checkpoint: {folder} can be deleted and the training started again"
+    steps = json.loads(state.read_text())["num_timesteps"]
+    return f"continue it from its checkpoint at step {steps} with asnmpc train --resume {folder}"

@@ -25,6 +25,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from asnmpc.errors import UserError
 from asnmpc.rl.checkpoint import AtomicCheckpoint, FreshEpisodes, read_resume_state, rewind_logs, save_model_atomic, set_rng_state
 from asnmpc.rl.selection import SeededEval, SelectionScore
+from asnmpc.signals import leave_signals_to_parent
 from asnmpc.threads import single_thread
 
 EnvFactory = Callable[[], object]
@@ -141,8 +142,10 @@ def vector_env(factories: list[EnvFactory], executor: str = "local", address: st
 
 
 def worker(make_env: EnvFactory) -> Callable[[], object]:
-    """The factory a vectorised-env worker calls: one solver thread, then the environment."""
+    """The factory a vectorised-env worker calls: the signals left to the trainer (which closes its workers),
+    one solver thread, then the environment."""
     def build():
+        leave_signals_to_parent(terminable=False)
         single_thread()
         return make_env()
 
