@@ -416,3 +416,63 @@ def test_a_training_can_start_from_a_shipped_agent(tmp_path):
     r = _train(tmp_path / "train", "--steps", "8", *quick, "ppo.init_policy=nosuch", f"paths.runs_dir={tmp_path / 'bad'}")
     assert r.returncode == 2 and r.stderr.startswith("error: ppo.init_policy=nosuch: no such agent or policy file")
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()
+
+
+def test_the_agent_observes_the_online_estimate_after_the_assumption_until_it_is_ready():
+    """``rl.observe_estimate``: three entries after the reference; the SNMPC's assumption until the estimator is
+    ready (1 s), then the estimate, which after 6 s under the paper noise (one 30 s period, a 4 s window) is
+    within 30 % of the true sigmas while the assumption is off by a factor of 2."""
+    env = _env("estimator=innovation", "rl.observe_estimate=true", "rl.assumption_factor=[2,2]", "rl.random_start=false")
+    plain = _env("rl.random_start=false")
+    obs, _ = env.reset(seed=3)
+    assert len(obs) == len(plain.reset(seed=3)[0]) + 3
+    assert [name for name, _ in env.fields[-3:]] == ["est_sigma_v_lon_mps", "est_sigma_v_lat_mps", "est_sigma_psi_dot_radps"]
+    np.testing.assert_allclose(obs[-3:] * env._scale[-3:], env.mpc.sigma_w, rtol=1e-6)
+    while env.loop.k * env.loop.cfg.dt < 6.0:
+        obs, *_ = env.step(env.action_space.sample())
+    true = env.loop.noise.sigma_at(env.loop.k)
+    true = np.array([true["v_lon"], true["v_lat"], true["psi_dot"]])
+    np.testing.assert_allclose(env.mpc.sigma_w, 2 * true, rtol=1e-9)
+    np.testing.assert_allclose(obs[-3:] * env._scale[-3:], true, rtol=0.3)
+    with pytest.raises(UserError, match="rl.observe_estimate: .* needs estimator=innovation"):
+        _env("rl.observe_estimate=true")
+
+
+def test_a_policy_widened_for_appended_inputs_acts_and_values_as_before():
+    """Over random observations and random appended entries, the widened ``both`` agent has the logits and the
+    value of the original on the original entries; a layout that changes the original fields is refused."""
+    from stable_baselines3 import PPO
+
+    from asnmpc.experiments.agents import shipped_policy
+    from asnmpc.experiments.train import initial_policy
+
+    env = _env("estimator=innovation", "rl.observe_estimate=true", "controller.mpc.N=38", "controller.mpc.n_u=25")
+    wide = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [64, 64]}, device="cpu")
+    wide.policy.load_state_dict(initial_policy("both", env.layout(), [64, 64]))
+    original = PPO.load(str(shipped_policy("both")), device="cpu")
+    x = torch.as_tensor(np.random.default_rng(0).normal(size=(64, env.observation_space.shape[0])), dtype=torch.float32)
+    with torch.no_grad():
+        for a, b in zip(wide.policy.get_distribution(x).distribution, original.policy.get_distribution(x[:, :-3]).distribution):
+            torch.testing.assert_close(a.logits, b.logits, rtol=0, atol=1e-5)
+        torch.testing.assert_close(wide.policy.predict_values(x), original.policy.predict_values(x[:, :-3]), rtol=0, atol=1e-5)
+    layout = env.layout()
+    layout["observation"] = [{**layout["observation"][0], "scale": 1.0}, *layout["observation"][1:]]
+    with pytest.raises(UserError, match="layout mismatch in 'observation'"):
+        initial_policy("both", layout, [64, 64])
+
+
+def test_an_evaluation_of_an_agent_that_observes_the_estimate_runs_the_estimator(tmp_path):
+    """The job of a policy whose layout has the estimate builds the environment that gives it, and its layout check passes."""
+    import shutil
+
+    from asnmpc.experiments.agents import shipped_policy
+    from asnmpc.experiments.env_factory import evaluation_config
+    from asnmpc.experiments.jobs import Job, job_config
+    from asnmpc.rl.policy import write_layout
+
+    layout = _env("estimator=innovation", "rl.observe_estimate=true", "controller.mpc.N=38", "controller.mpc.n_u=25").layout()
+    write_layout(tmp_path, layout)
+    shutil.copy(shipped_policy("both"), tmp_path / "policy.zip")
+    (cfg, _), policy = job_config(Job("asnmpc", "accurate", "monteblanco", 0, str(tmp_path / "policy.zip")), [])
+    assert cfg.rl.observe_estimate and cfg.estimator.name == "innovation"
+    check_layout(policy, build_env(evaluation_config(cfg)).layout())

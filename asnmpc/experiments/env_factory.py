@@ -33,6 +33,8 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
     if not cfg.rl.time_limit_s > 0:
         raise UserError(f"rl.time_limit_s: expected > 0, got {cfg.rl.time_limit_s}")
     check_assumption_factor(cfg)
+    if cfg.rl.observe_estimate and cfg.estimator.name == "none":
+        raise UserError("rl.observe_estimate: the agent observes the online noise estimate, so it needs estimator=innovation (got estimator=none)")
     sim = dataclasses.replace(cfg.sim, duration_s=cfg.rl.time_limit_s, stop_at_lap=cfg.rl.stop_at_lap)
     cfg = dataclasses.replace(cfg, sim=sim)
     mpc = build_controller(cfg)

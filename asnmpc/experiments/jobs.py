@@ -22,6 +22,7 @@ from asnmpc.experiments.controllers import CONTROLLERS, STATIC_PATTERN
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
+from asnmpc.rl.spaces import ESTIMATE_FIELDS
 
 
 @dataclass(frozen=True)
@@ -99,8 +100,10 @@ def job_config(job: Job, base: list[str]):
             raise UserError(f"policy file {policy}: not found" + (" (no shipped agent yet: train one or pass --policy)" if job.policy is None else ""))
         if not layout_file.is_file():
             raise UserError(f"policy {policy}: no {LAYOUT} beside it")
-        mode = json.loads(layout_file.read_text())["action"]["mode"]
-        ov.append(f"adapt={mode}")
+        layout = json.loads(layout_file.read_text())
+        ov.append(f"adapt={layout['action']['mode']}")
+        if {f["name"] for f in layout["observation"]} >= {name for name, _ in ESTIMATE_FIELDS}:  # an agent that observes the estimate
+            ov += ["estimator=innovation", "rl.observe_estimate=true"]
     cfg, node = compose_config(ov)
     check_effective(cfg, base, job.controller)
     return (cfg, node), policy

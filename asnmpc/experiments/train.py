@@ -17,7 +17,7 @@ from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
-from asnmpc.rl.policy import load_policy, write_layout
+from asnmpc.rl.policy import load_policy, widened_params, write_layout
 from asnmpc.rl.ppo import check_train_executor, train
 from asnmpc.rl.selection import SelectionScore
 
@@ -35,16 +35,19 @@ def ppo_kwargs(cfg: AppConfig) -> dict:
 
 def initial_policy(init_policy: str, layout: dict, net_arch: list[int]) -> dict:
     """The parameters of the policy that ``ppo.init_policy`` names (a shipped agent, e.g. ``both``, or a policy
-    file), once its layout and hidden layers ``net_arch`` are those of the training."""
+    file), once its layout and hidden layers ``net_arch`` are those of the training. A training that observes
+    more (fields appended to the policy's, e.g. ``rl.observe_estimate``) starts from it with zero weights on
+    them: from the same policy."""
     path = shipped_policy(init_policy) if (AGENTS_DIR / init_policy).is_dir() else Path(init_policy)
     if not path.is_file():
         raise UserError(f"ppo.init_policy={init_policy}: no such agent or policy file (agents: "
                         f"{', '.join(sorted(d.name for d in AGENTS_DIR.iterdir() if d.is_dir()))})")
-    model = load_policy(path, layout)
+    model = load_policy(path, layout, appended=True)
+    n_extra = len(layout["observation"]) - model.observation_space.shape[0]
     if list(model.policy_kwargs.get("net_arch", [])) != list(net_arch):
         raise UserError(f"ppo.init_policy={init_policy}: its hidden layers are {model.policy_kwargs.get('net_arch')}, "
                         f"expected ppo.net_arch {list(net_arch)}")
-    return model.policy.state_dict()
+    return widened_params(model, n_extra) if n_extra else model.policy.state_dict()
 
 
 def selection_score(cfg: AppConfig) -> SelectionScore:

@@ -3,9 +3,9 @@
 Observation (float32, each entry value / scale, see ``spaces.observation_fields``): the measured ego
 kinematic state (v_lon, v_lat, psi_dot, delta_f, a); the last interval's max |e_lat|, max |e_v|, whether
 any SNMPC call was infeasible, whether a constraint was violated; the SNMPC's assumed sigma_w; the
-current kappa and T_u / T_p; and the reference ahead (x, y in the measured ego frame, v) at every
-``ref_stride``-th of the N_p + 1 reference points. No map coordinate enters, so the observation does not
-change under a rigid motion of the whole map.
+current kappa and T_u / T_p; the reference ahead (x, y in the measured ego frame, v) at every
+``ref_stride``-th of the N_p + 1 reference points; and with ``observe_estimate`` the online estimate of
+sigma_w. No map coordinate enters, so the observation does not change under a rigid motion of the whole map.
 
 Reward (paper Eq. 6): -A if any call in the interval had a status other than ``ok``; 0 if the true
 vehicle's h exceeded 1 + tolerance or it left the track; else A exp(-max |e_lat| / sigma_lat).
@@ -50,6 +50,8 @@ class EnvSettings:
     # at each re-draw of the noise (``period``); the agent sees only the assumption. Empty: off.
     assumption_factor: list[float] = field(default_factory=list)
     assumption_redraw: str = "episode"
+    # The agent also observes the online noise estimate (``estimator=innovation``; the assumption until it is ready).
+    observe_estimate: bool = False
 
 
 class AsnmpcEnv(gym.Env):
@@ -69,7 +71,7 @@ class AsnmpcEnv(gym.Env):
         n_p, ts = self.mpc.s.N, self.mpc.s.Ts
         self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / loop.cfg.dt)), 1)
         self.ref_idx = np.arange(0, n_p + 1, settings.ref_stride)
-        self.fields = observation_fields(len(self.ref_idx))
+        self.fields = observation_fields(len(self.ref_idx), settings.observe_estimate)
         self._scale = np.array([s for _, s in self.fields], dtype=np.float64)
         self.action_space = codec.space
         self.observation_space = gym.spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(len(self.fields),), dtype=np.float32)
@@ -109,8 +111,19 @@ class AsnmpcEnv(gym.Env):
         dx, dy = ref.x[self.ref_idx] - x[0], ref.y[self.ref_idx] - x[1]
         ego = np.column_stack([c * dx + s * dy, -s * dx + c * dy, ref.v[self.ref_idx]]).ravel()
         head = [x[3], x[4], x[5], x[6], x[7], *self._last, *self.mpc.sigma_w, self.mpc.kappa, self.mpc.n_u / self.mpc.s.N]
-        obs = np.concatenate([head, ego]) / self._scale
+        obs = np.concatenate([head, ego, self._estimate()]) / self._scale
         return np.clip(obs, -OBS_CLIP, OBS_CLIP).astype(np.float32)
+
+    def _estimate(self) -> list[float]:
+        """The online estimate of sigma_w (``SIGMA_W_KEYS``) with ``observe_estimate``, the SNMPC's assumption
+        until it is ready; else nothing."""
+        if not self.settings.observe_estimate:
+            return []
+        est = self.loop.sigma_estimator
+        if not est.ready:
+            return list(self.mpc.sigma_w)
+        sigma = est.sigma()
+        return [sigma[k] for k in SIGMA_W_KEYS]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """A new episode: the noise re-seeded (sigmas and draws), a start point along the lap (random with

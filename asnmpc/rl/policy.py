@@ -15,8 +15,9 @@ def write_layout(folder: Path, layout: dict) -> None:
     write_text_atomic(Path(folder) / LAYOUT, json.dumps(layout, indent=2))
 
 
-def check_layout(policy_file: Path, expected: dict) -> None:
-    """A clear error when ``policy_file`` is missing or was trained on another observation/action layout."""
+def check_layout(policy_file: Path, expected: dict, appended: bool = False) -> None:
+    """A clear error when ``policy_file`` is missing or was trained on another observation/action layout.
+    With ``appended``, ``expected`` may add observation fields after the policy's (``widened_params``)."""
     policy_file = Path(policy_file)
     if not policy_file.is_file():
         raise UserError(f"policy file {policy_file}: not found")
@@ -27,6 +28,8 @@ def check_layout(policy_file: Path, expected: dict) -> None:
         got = json.loads(layout_file.read_text())
     except json.JSONDecodeError as e:
         raise UserError(f"{layout_file}: not valid JSON ({e})") from None
+    if appended and isinstance(got.get("observation"), list) and got["observation"] == expected["observation"][:len(got["observation"])]:
+        got = {**got, "observation": expected["observation"]}
     for key in ("action", "observation", "n_p", "ref_stride"):
         if got.get(key) != expected.get(key):
             if key == "observation":
@@ -38,9 +41,24 @@ def check_layout(policy_file: Path, expected: dict) -> None:
             raise UserError(f"policy {policy_file}: layout mismatch in '{key}' ({detail})")
 
 
-def load_policy(policy_file: Path, expected_layout: dict):
-    """The PPO model in ``policy_file`` after checking its layout (no environment attached)."""
+def load_policy(policy_file: Path, expected_layout: dict, appended: bool = False):
+    """The PPO model in ``policy_file`` after checking its layout (no environment attached); ``appended`` as
+    for ``check_layout``."""
     from stable_baselines3 import PPO
 
-    check_layout(policy_file, expected_layout)
+    check_layout(policy_file, expected_layout, appended)
     return PPO.load(str(policy_file), device="cpu")
+
+
+def widened_params(model, n_extra: int) -> dict:
+    """The parameters of ``model``'s policy for an observation with ``n_extra`` more entries at its end: the
+    layers that read the observation (SB3's MlpPolicy: the first layer of the policy and of the value network)
+    get zero weights for them, so that the policy acts and values as before whatever they hold."""
+    import torch
+
+    params = model.policy.state_dict()
+    for net, head in (("policy_net", "action_net"), ("value_net", "value_net")):
+        name = f"mlp_extractor.{net}.0.weight" if f"mlp_extractor.{net}.0.weight" in params else f"{head}.weight"  # no hidden layer: the head
+        w = params[name]
+        params[name] = torch.cat([w, w.new_zeros(w.shape[0], n_extra)], dim=1)
+    return params

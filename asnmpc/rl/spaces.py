@@ -68,8 +68,14 @@ class ActionCodec:
         return self.kappa, self.n_u
 
 
-def observation_fields(n_ref: int) -> list[tuple[str, float]]:
-    """(name, scale) of each observation entry; the observation is value / scale (about unit size)."""
+# The online noise estimate (``rl.observe_estimate``), appended after the reference so that a policy without it
+# keeps its inputs' places (``policy.widened_params``).
+ESTIMATE_FIELDS = [("est_sigma_v_lon_mps", 1.5), ("est_sigma_v_lat_mps", 1.5), ("est_sigma_psi_dot_radps", 0.1)]
+
+
+def observation_fields(n_ref: int, estimate: bool = False) -> list[tuple[str, float]]:
+    """(name, scale) of each observation entry; the observation is value / scale (about unit size). With
+    ``estimate``, the online estimate of sigma_w comes last."""
     fields = [
         ("v_lon_mps", 40.0), ("v_lat_mps", 5.0), ("psi_dot_radps", 1.0), ("delta_f_rad", 0.61), ("a_mps2", 5.0),
         ("last_max_abs_e_lat_m", 2.0), ("last_max_abs_e_v_mps", 5.0), ("last_infeasible", 1.0), ("last_violation", 1.0),
@@ -78,4 +84,4 @@ def observation_fields(n_ref: int) -> list[tuple[str, float]]:
     ]
     for i in range(n_ref):
         fields += [(f"ref{i}_x_ego_m", 100.0), (f"ref{i}_y_ego_m", 100.0), (f"ref{i}_v_mps", 40.0)]
-    return fields
+    return fields + (ESTIMATE_FIELDS if estimate else [])
