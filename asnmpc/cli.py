@@ -170,7 +170,8 @@ def eval_(
     scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, inaccurate-low, inaccurate-high, feasibility (repeatable)."),
     controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help=f"{', '.join(CONTROLLERS)}, or {STATIC_PATTERN} (repeatable)."),
     seeds: int = typer.Option(5, help="Seeds per job; every controller faces the same noise for a seed."),
-    policy: Optional[Path] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents)."),
+    policy: Optional[list[str]] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents), "
+                                               "or CONTROLLER=FILE for one of them (repeatable), e.g. asnmpc-robust=runs/train/<folder>/best.zip."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address (default: start a local Ray)."),
@@ -180,16 +181,17 @@ def eval_(
 ) -> None:
     """Compare controllers over seeds: runs.csv, summary.csv (gain over ssnmpc or --reference), plots."""
     from asnmpc.analysis.tables import REFERENCE, with_interval
-    from asnmpc.experiments.evaluate import evaluate, open_study, plan, study_label
+    from asnmpc.experiments.evaluate import evaluate, open_study, plan, policy_bindings, study_label
     from asnmpc.experiments.jobs import validate
 
     base = list(overrides or [])
     if reference is not None and reference not in controller:
         raise UserError(f"--reference {reference}: expected one of the controllers evaluated ({', '.join(controller)})")
     reference = reference or REFERENCE
-    jobs = plan(controller, scenario, track, seeds, str(policy) if policy else None)
+    policies = policy_bindings(list(policy or []), list(controller))
+    jobs = plan(controller, scenario, track, seeds, policies)
     spec = {"controllers": list(controller), "scenarios": list(scenario), "tracks": list(track), "seeds": list(range(seeds)),
-            "policy": str(policy) if policy else None, "executor": executor}
+            "policy": policies, "executor": executor}
     resumed = open_study("eval", base, spec, study_label(jobs), resume) if resume is not None else None  # checks only
     planned, jobs = len(jobs), validate(jobs, base)
     if len(jobs) < planned:

@@ -174,6 +174,34 @@ def test_a_scenario_run_once_pairs_with_every_seed_of_the_other(tmp_path):
     assert "3 seed(s) per job (one for `nominal`: without noise a run does not depend on its seed)" in report
 
 
+def test_a_policy_bound_to_one_controller_pairs_it_with_a_shipped_agent(tmp_path):
+    """``--policy asnmpc-robust=FILE`` runs FILE as that controller only: bound to a copy of the ``both`` agent it
+    runs what ``asnmpc`` runs, so the paired gain is exactly 0; a binding to a controller not evaluated is refused."""
+    import shutil
+
+    from asnmpc.experiments.agents import shipped_policy
+    from asnmpc.experiments.evaluate import plan, policy_bindings
+
+    copy = tmp_path / "candidate"
+    copy.mkdir()
+    for name in ("policy.zip", "layout.json"):
+        shutil.copy(shipped_policy("both").parent / name, copy / name)
+    args = ["eval", "--track", "oval", "--controller", "asnmpc", "--controller", "asnmpc-robust", "--seeds", "2", "--workers", "1",
+            "--reference", "asnmpc", "--policy", f"asnmpc-robust={copy / 'policy.zip'}", "sim.duration_s=3", f"paths.runs_dir={tmp_path}"]
+    r = run_cli(*args)
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "eval").iterdir()
+    runs = pd.read_csv(folder / "runs.csv").set_index(["controller", "seed"])
+    pd.testing.assert_series_equal(runs.loc["asnmpc", "max_abs_e_lat_m"], runs.loc["asnmpc-robust", "max_abs_e_lat_m"])
+    summary = pd.read_csv(folder / "summary.csv").set_index("controller")
+    assert summary.loc["asnmpc-robust", "improvement_max_e_lat_pct"] == 0.0
+    jobs = plan(["asnmpc", "asnmpc-robust", "ssnmpc"], ["accurate"], ["oval"], 1, policy_bindings(["asnmpc-robust=x.zip"], ["asnmpc", "asnmpc-robust"]))
+    assert [j.policy for j in jobs] == [None, "x.zip", None]
+    assert [j.policy for j in plan(["asnmpc", "ssnmpc"], ["accurate"], ["oval"], 1, "y.zip")] == ["y.zip", None]
+    bad = run_cli(*args[:-2], "--policy", "asnmpc-kappa=x.zip", f"paths.runs_dir={tmp_path / 'bad'}")
+    assert bad.returncode == 2 and "--policy" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()
+
+
 @pytest.fixture(scope="module")
 def eval_folder(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval")

@@ -23,11 +23,32 @@ from asnmpc.vehicle.ggv import Ggv
 PLAN = "plan.json"  # what a study runs (``open_study``)
 
 
-def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds: int, policy: str | None) -> list[Job]:
+def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds: int, policy: str | dict[str, str] | None) -> list[Job]:
+    """The jobs, seeds innermost. ``policy`` replaces the shipped agent: one file for every ``asnmpc*``
+    controller, or a file per controller name (``policy_bindings``)."""
     if seeds < 1:
         raise UserError(f"--seeds: expected at least 1, got {seeds}")
-    return [Job(c, sc, tr, s, policy if (policy and c.startswith("asnmpc")) else None)
-            for tr in tracks for sc in scenarios for c in controllers for s in range(seeds)]
+    bound = policy if isinstance(policy, dict) else {c: policy for c in controllers if policy and c.startswith("asnmpc")}
+    return [Job(c, sc, tr, s, bound.get(c)) for tr in tracks for sc in scenarios for c in controllers for s in range(seeds)]
+
+
+def policy_bindings(entries: list[str], controllers: list[str]) -> str | dict[str, str] | None:
+    """``--policy`` entries: one FILE for every ``asnmpc*`` controller, or CONTROLLER=FILE entries, each for one
+    of ``controllers`` (so that a candidate policy is paired with a shipped agent in one study)."""
+    if not entries:
+        return None
+    if len(entries) == 1 and entries[0].split("=", 1)[0] not in controllers:
+        return entries[0]
+    bound: dict[str, str] = {}
+    for entry in entries:
+        name, sep, path = entry.partition("=")
+        if not sep or name not in controllers or not name.startswith("asnmpc") or not path:
+            raise UserError(f"--policy {entry}: expected CONTROLLER=FILE with an asnmpc controller of --controller "
+                            f"({', '.join(c for c in controllers if c.startswith('asnmpc')) or 'none given'}), or one FILE for all")
+        if name in bound:
+            raise UserError(f"--policy {entry}: a second policy for {name}")
+        bound[name] = path
+    return bound
 
 
 def _run(job: Job, base: list[str], folder: str) -> str:
