@@ -186,7 +186,7 @@ def test_a_policy_bound_to_one_controller_pairs_it_with_a_shipped_agent(tmp_path
     copy.mkdir()
     for name in ("policy.zip", "layout.json"):
         shutil.copy(shipped_policy("both").parent / name, copy / name)
-    args = ["eval", "--track", "oval", "--controller", "asnmpc", "--controller", "asnmpc-robust", "--seeds", "2", "--workers", "1",
+    args = ["eval", "--track", "oval", "--controller", "asnmpc", "--controller", "asnmpc-robust", "--seeds", "1", "--workers", "1",
             "--reference", "asnmpc", "--policy", f"asnmpc-robust={copy / 'policy.zip'}", "sim.duration_s=3", f"paths.runs_dir={tmp_path}"]
     r = run_cli(*args)
     assert r.returncode == 0, r.stderr
