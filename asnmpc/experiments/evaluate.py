@@ -57,7 +57,8 @@ def _run(job: Job, base: list[str], folder: str) -> str:
 
 
 def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, workers: int | None, address: str | None, show: bool = True) -> None:
-    """Run the jobs whose folder has no ``summary.json`` yet (an interrupted run resumes where it stopped)."""
+    """Run the jobs whose folder has no ``summary.json`` yet (an interrupted run resumes where it stopped).
+    Stopped by Ctrl-C or SIGTERM, it raises ``Interrupted`` with the command that resumes the study around ``folder``."""
     pending = [j for j in jobs if not (folder / "jobs" / j.key / "summary.json").is_file()]
     args = [(j, base, str(folder / "jobs" / j.key)) for j in pending]
     cols = (TextColumn("jobs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
@@ -68,7 +69,9 @@ def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, worke
                 bar.advance(task)
         except KeyboardInterrupt:
             done = sum((folder / "jobs" / j.key / "summary.json").is_file() for j in jobs)
-            study = next(p for p in (folder, *folder.parents) if (p / PLAN).is_file())
+            study = next((p for p in (folder, *folder.parents) if (p / PLAN).is_file()), None)
+            if study is None:  # jobs run outside a study: nothing to resume
+                raise
             command = json.loads((study / PLAN).read_text())["command"]
             raise Interrupted(f"stopped with {done} of {len(jobs)} jobs finished in {folder}: run the rest with "
                               f"asnmpc {command} --resume {study} and the options it was started with") from None
