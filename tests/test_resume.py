@@ -12,6 +12,7 @@ import sys
 import time
 
 import pandas as pd
+import pytest
 
 TIMING = ["solve_ms_mean", "solve_ms_p99"]
 ABLATE = ["ablate", "--quick", "--controller", "nmpc", "--controller", "ssnmpc", "--workers", "1", "sim.duration_s=2"]
@@ -134,10 +135,11 @@ def _stop_with_sigterm(args: list[str], ready, stderr_file, settle_s: float = 0.
     return rc, waited
 
 
-def test_a_training_stopped_by_sigterm_says_where_to_continue(tmp_path):
-    """Two worker processes: the trainer closes them, none prints a traceback, and the one line names the
-    checkpoint's step and the command that continues from it."""
-    tiny = ["train", "--n-envs", "2", "--steps", "400", "ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=16",
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_a_training_stopped_by_sigterm_says_where_to_continue(tmp_path, n_envs):
+    """In this process or in two worker processes, which the trainer closes: no traceback, and the one line
+    names the checkpoint's step and the command that continues from it."""
+    tiny = ["train", "--n-envs", str(n_envs), "--steps", "400", "ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=16",
             "ppo.eval_every=0", "rl.time_limit_s=3", "sim.duration_s=6", "controller.mpc.N=12", "controller.mpc.n_u=8", f"paths.runs_dir={tmp_path}"]
     state = lambda: next(iter(tmp_path.glob("train/*/checkpoints/state.json")), None)  # noqa: E731
     rc, _ = _stop_with_sigterm(tiny, lambda: state() is not None and json.loads(state().read_text())["num_timesteps"] >= 16, tmp_path / "err")

@@ -138,14 +138,24 @@ def vector_env(factories: list[EnvFactory], executor: str = "local", address: st
 
         return RayVecEnv(factories, address, num_cpus)
     check_train_executor(executor)
-    return SubprocVecEnv(factories, start_method="fork") if len(factories) > 1 else DummyVecEnv(factories)
+    if len(factories) == 1:
+        return DummyVecEnv(factories)
+    return SubprocVecEnv([_forked(f) for f in factories], start_method="fork")
+
+
+def _forked(make_env: EnvFactory) -> Callable[[], object]:
+    """``make_env`` in a forked worker, which first leaves Ctrl-C and SIGTERM to the trainer: it closes its
+    workers itself (``asnmpc.signals``)."""
+    def build():
+        leave_signals_to_parent(terminable=False)  # first: importing torch takes seconds
+        return make_env()
+
+    return build
 
 
 def worker(make_env: EnvFactory) -> Callable[[], object]:
-    """The factory a vectorised-env worker calls: the signals left to the trainer (which closes its workers),
-    one solver thread, then the environment."""
+    """The factory a vectorised-env worker calls: one solver thread, then the environment."""
     def build():
-        leave_signals_to_parent(terminable=False)
         single_thread()
         return make_env()
 
