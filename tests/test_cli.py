@@ -140,3 +140,25 @@ def test_the_help_names_every_controller_and_the_ablation_defaults():
     assert set(CONTROLLERS) <= named
     assert f"(default: {', '.join(ABLATION_DEFAULTS)})" in option_help("ablate")
     assert set(ABLATION_DEFAULTS) <= set(CONTROLLERS)
+
+
+def test_the_dirty_flag_is_about_the_code_not_the_results_under_runs(tmp_path, monkeypatch):
+    """A committed training folder that goes on changing under ``runs/`` leaves ``git_dirty`` clear; a changed
+    source file sets it."""
+    from asnmpc.experiments import rundir
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.email=t@t", "-c", "user.name=t", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    (tmp_path / "runs" / "train").mkdir(parents=True)
+    (tmp_path / "code.py").write_text("x = 1\n")
+    (tmp_path / "runs" / "train" / "eval.csv").write_text("0,1.0\n")
+    git("init", "-q")
+    git("add", "-A")
+    git("commit", "-qm", "start")
+    monkeypatch.setattr(rundir, "REPO_ROOT", tmp_path)
+    assert rundir.collect_meta({}, [])["git_dirty"] is False
+    (tmp_path / "runs" / "train" / "eval.csv").write_text("0,1.0\n4096,0.9\n")
+    assert rundir.collect_meta({}, [])["git_dirty"] is False
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert rundir.collect_meta({}, [])["git_dirty"] is True

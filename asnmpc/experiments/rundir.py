@@ -47,14 +47,15 @@ def _cpu_model() -> str:
 
 
 def collect_meta(seeds: dict[str, int | list[int]], command: list[str]) -> dict:
-    """Provenance of a run: git revision and dirty flag, package versions, seeds, CPU and command line."""
+    """Provenance of a run: git revision and dirty flag, package versions, seeds, CPU and command line. The
+    flag is about the code and configs: results under ``runs/`` (a committed training that goes on) leave it clear."""
     versions = {}
     for pkg in PACKAGES:
         try:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    status = _git("status", "--porcelain")
+    status = _git("status", "--porcelain", "--", ".", ":(exclude)runs")
     return {
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "git_revision": _git("rev-parse", "HEAD"),
