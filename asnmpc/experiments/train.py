@@ -47,7 +47,7 @@ def initial_policy(init_policy: str, layout: dict, net_arch: list[int]) -> dict:
     if list(model.policy_kwargs.get("net_arch", [])) != list(net_arch):
         raise UserError(f"ppo.init_policy={init_policy}: its hidden layers are {model.policy_kwargs.get('net_arch')}, "
                         f"expected ppo.net_arch {list(net_arch)}")
-    return widened_params(model, n_extra) if n_extra else model.policy.state_dict()
+    return widened_params(model, n_extra)
 
 
 def selection_score(cfg: AppConfig) -> SelectionScore:

@@ -51,7 +51,7 @@ def load_policy(policy_file: Path, expected_layout: dict, appended: bool = False
 
 
 def widened_params(model, n_extra: int) -> dict:
-    """The parameters of ``model``'s policy for an observation with ``n_extra`` more entries at its end: the
+    """The parameters of ``model``'s policy for an observation with ``n_extra`` (>= 0) more entries at its end: the
     layers that read the observation (SB3's MlpPolicy: the first layer of the policy and of the value network)
     get zero weights for them, so that the policy acts and values as before whatever they hold."""
     import torch
