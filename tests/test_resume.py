@@ -26,14 +26,23 @@ def _start(*args) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "asnmpc.cli", *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
 
 
-def _kill_when(proc: subprocess.Popen, ready, timeout_s: float = 600.0) -> None:
-    """SIGKILL the process group of ``proc`` once ``ready()`` holds (it must not have finished by then)."""
+def _signal_when(proc: subprocess.Popen, ready, signum: int, settle_s: float = 0.0, timeout_s: float = 600.0) -> float:
+    """Send ``signum`` to the process group of ``proc`` ``settle_s`` after ``ready()`` holds (it must not have
+    finished by then); returns the monotonic time of the signal."""
     t0 = time.monotonic()
     while not ready():
         assert proc.poll() is None, "the run finished before it could be interrupted"
         assert time.monotonic() - t0 < timeout_s
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
+    time.sleep(settle_s)
+    assert proc.poll() is None, "the run finished before it could be interrupted"
+    os.killpg(proc.pid, signum)
+    return time.monotonic()
+
+
+def _kill_when(proc: subprocess.Popen, ready) -> None:
+    """SIGKILL the process group of ``proc`` once ``ready()`` holds, and reap it."""
+    _signal_when(proc, ready, signal.SIGKILL)
     proc.wait()
 
 
@@ -115,15 +124,7 @@ def _stop_with_sigterm(args: list[str], ready, stderr_file, settle_s: float = 0.
     Asserts that no process of the group is left."""
     with open(stderr_file, "w") as err:
         proc = subprocess.Popen([sys.executable, "-m", "asnmpc.cli", *args], stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
-        t0 = time.monotonic()
-        while not ready():
-            assert proc.poll() is None, "the run finished before it could be stopped"
-            assert time.monotonic() - t0 < 600
-            time.sleep(0.05)
-        time.sleep(settle_s)
-        assert proc.poll() is None, "the run finished before it could be stopped"
-        os.killpg(proc.pid, signal.SIGTERM)
-        t_signal = time.monotonic()
+        t_signal = _signal_when(proc, ready, signal.SIGTERM, settle_s)
         rc = proc.wait(timeout=120)
         waited = time.monotonic() - t_signal
     time.sleep(0.5)
