@@ -40,3 +40,12 @@ def test_bad_ranges(bad, msg):
 def test_noise_free_means_no_range_or_every_upper_bound_zero():
     assert SigmaRanges({}).noise_free and SigmaRanges({"v_lon": (0.0, 0.0), "v_lat": (0.0, 0.0)}).noise_free
     assert not SigmaRanges({"v_lon": (0.0, 0.0), "v_lat": (0.0, 0.1)}).noise_free
+
+
+def test_state_sigma_places_each_sigma_on_its_states():
+    n = NoiseProcess(SigmaRanges(PAPER), 5500, 0.02, 30.0, seed=4)
+    by_state = {0: "xy", 1: "xy", 2: "psi", 3: "v_lon", 4: "v_lat", 5: "psi_dot", 6: "delta_f"}
+    for step in (0, 1499, 1500, 5499):
+        sig = n.sigma_at(step)
+        expected = [sig[by_state[i]] if i in by_state else 0.0 for i in range(8)]
+        assert n.state_sigma(step).tolist() == expected

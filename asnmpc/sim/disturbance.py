@@ -19,6 +19,8 @@ SIGMA_KEYS = ("xy", "psi", "v_lon", "v_lat", "psi_dot", "delta_f")
 SIGMA_W_KEYS = ("v_lon", "v_lat", "psi_dot")  # the sigmas the SNMPC assumes (its sigma_w), in its order
 # Which state index each sigma key perturbs (xy drives two states).
 STATE_OF = {"xy": (0, 1), "psi": (2,), "v_lon": (3,), "v_lat": (4,), "psi_dot": (5,), "delta_f": (6,)}
+# The same as a 0/1 matrix (sigma key, state): a row of sigmas times it gives the per-state sigmas, exactly.
+_SPREAD = np.array([[float(i in STATE_OF[k]) for i in range(NX)] for k in SIGMA_KEYS])
 
 
 @dataclass
@@ -65,6 +67,7 @@ class NoiseProcess:
         lo = np.array([self.ranges.ranges.get(k, (0.0, 0.0))[0] for k in SIGMA_KEYS], dtype=float)
         hi = np.array([self.ranges.ranges.get(k, (0.0, 0.0))[1] for k in SIGMA_KEYS], dtype=float)
         self.sigma_schedule = lo + (hi - lo) * rng_sigma.random((n_periods, len(SIGMA_KEYS)))
+        self._state_sigma = self.sigma_schedule @ _SPREAD
         self._z = rng_noise.standard_normal((self.n_steps, NX))
         self._z[:, 7] = 0.0
 
@@ -74,12 +77,8 @@ class NoiseProcess:
         return dict(zip(SIGMA_KEYS, map(float, row)))
 
     def state_sigma(self, step: int) -> np.ndarray:
-        """Per-state standard deviations (NX,) at ``step``."""
-        out = np.zeros(NX)
-        row = self.sigma_schedule[step // self.period_steps]
-        for k, val in zip(SIGMA_KEYS, row):
-            out[list(STATE_OF[k])] = val
-        return out
+        """Per-state standard deviations (NX,) at ``step`` (a view: do not modify)."""
+        return self._state_sigma[step // self.period_steps]
 
     def noise(self, step: int) -> np.ndarray:
         """Additive noise on the state (NX,) at ``step``."""

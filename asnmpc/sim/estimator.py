@@ -47,7 +47,11 @@ class MovingAverage:
 
     def __init__(self, windows: Mapping[str, int]) -> None:
         self.n = window_lengths(windows)
-        self._buf = np.zeros((int(self.n.max()), NX))
+        depth = int(self.n.max())
+        self._buf = np.zeros((depth, NX))
+        # For each count of measurements taken so far (1..depth): how many each state averages, and which rows.
+        self._used = [np.minimum(self.n, c) for c in range(depth + 1)]
+        self._rows = [np.arange(depth)[:, None] < used[None, :] for used in self._used]
         self._count = 0
 
     def reset(self) -> None:
@@ -55,11 +59,10 @@ class MovingAverage:
 
     def update(self, z: np.ndarray) -> np.ndarray:
         """Take the measurement ``z`` (NX,) and return the estimate (NX,)."""
-        self._buf = np.roll(self._buf, 1, axis=0)
-        self._buf[0] = z
-        self._count = min(self._count + 1, len(self._buf))
-        used = np.minimum(self.n, self._count)
-        rows = np.arange(len(self._buf))[:, None] < used[None, :]
-        rel = self._buf - z
+        buf = self._buf
+        buf[1:] = buf[:-1]  # newest first
+        buf[0] = z
+        self._count = min(self._count + 1, len(buf))
+        rel = buf - z
         rel[:, _PSI] = wrap_angle(rel[:, _PSI])
-        return z + np.where(rows, rel, 0.0).sum(axis=0) / used
+        return z + np.where(self._rows[self._count], rel, 0.0).sum(axis=0) / self._used[self._count]
