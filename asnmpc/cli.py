@@ -18,7 +18,7 @@ from asnmpc.threads import pin_blas_env
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Adaptive stochastic NMPC experiment runner.")
 tracks_app = typer.Typer(no_args_is_help=True, help="List, show, plot, import and generate tracks.")
 app.add_typer(tracks_app, name="tracks")
-agents_app = typer.Typer(no_args_is_help=True, help="Ship trained agents into asnmpc/agents/.")
+agents_app = typer.Typer(no_args_is_help=True, help="Ship trained agents into asnmpc/agents/ and show how a training stands.")
 app.add_typer(agents_app, name="agents")
 # Tables are wide: outside a terminal (pipes, CI logs) do not fold them to 80 columns.
 console = Console(width=None if sys.stdout.isatty() else 200)
@@ -141,6 +141,20 @@ def agents_ship(
 
     dest = ship(run, name)
     console.print(f"shipped {run} as '{name}': {dest} (continue it with: asnmpc train --resume {dest})")
+
+
+@agents_app.command("status")
+def agents_status(
+    folder: Path = typer.Argument(..., help="A training run folder (runs/train/<folder>) or a shipped agent (asnmpc/agents/<name>)."),
+    min_steps: int = typer.Option(100_000, help="The stopping rule's least number of steps."),
+    window: float = typer.Option(0.25, help="The stopping rule's window: the share of the last steps in which no evaluation beat the best."),
+) -> None:
+    """How a training stands: its checkpoint, its best evaluation, and whether it has plateaued (the agents issue's rule)."""
+    from asnmpc.experiments.agents import plateau_verdict, training_status
+
+    p, record = training_status(folder, min_steps, window)
+    console.print(_table(f"training: {folder}", [{"item": k, "value": v} for k, v in record.items()]))
+    console.print(plateau_verdict(folder, p, window))
 
 
 @app.command()
@@ -269,10 +283,12 @@ def train(
     cfg, node, ov = _compose({"track": track, "adapt": adapt}, rl_overrides([*extra, *(overrides or [])]))
     check_effective(cfg, list(overrides or []), "train")
     folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print, executor=executor, address=address)
-    from asnmpc.experiments.agents import policy_files
+    from asnmpc.experiments.agents import plateau_verdict, policy_files, training_status
 
     best, final = policy_files(folder)
     console.print(f"policy: {folder / final} (best: {folder / best}); run folder: {folder}")
+    if (folder / "eval.csv").is_file():
+        console.print(plateau_verdict(folder, training_status(folder)[0]))
 
 
 @app.command()

@@ -80,6 +80,8 @@ CASES = [
     (["eval", "--resume", "{tmp}/empty"], "plan.json"),
     (["train", "--resume", "{tmp}/empty"], "not a training run folder"),
     (["agents", "ship", "{tmp}/empty", "--name", "x"], "not a training run folder to ship"),
+    (["agents", "status", "{tmp}/empty"], "no eval.csv"),
+    (["agents", "status", "asnmpc/agents/both", "--window", "1"], "--window: expected a fraction"),
     # CLI options
     (["bench", "--calls", "0"], "--calls"),
     (["train", "--n-envs", "0"], "--n-envs"),

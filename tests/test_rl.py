@@ -139,6 +139,7 @@ def test_short_training_writes_a_loadable_policy_and_resume_continues(tmp_path):
         assert (folder / f).is_file(), f
     assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 16
     assert pd.read_csv(folder / "eval.csv")["num_timesteps"].tolist() == [0, 16]  # the starting policy first
+    assert "not plateaued" in r.stdout and "--steps 100000" in r.stdout  # the stopping rule's verdict, far below its 100,000 steps
     episodes_before = pd.read_csv(folder / "monitor.monitor.csv", skiprows=1)
     r = _train(tmp_path, "--resume", str(folder), "--steps", "32")
     assert r.returncode == 0, r.stderr
@@ -287,6 +288,41 @@ def test_an_older_evaluation_file_gains_the_interval_columns(tmp_path):
     assert list(rows.columns) == EVAL_COLUMNS and rows["num_timesteps"].tolist() == [0, 2000]
     assert rows["score"].tolist() == [1.4, 1.4] and rows["violated_intervals"].isna().tolist() == [True, False]
     assert all(ln.endswith(b"\r\n") for ln in (tmp_path / "eval.csv").read_bytes().splitlines(keepends=True))
+
+
+def test_the_stopping_rule_against_its_definition_on_random_evaluations():
+    """Plateaued means: at least ``min_steps``, and no evaluation in the last ``window`` of the steps scored lower than
+    every one before it; ``steps_needed`` is the fewest steps at which that holds."""
+    from asnmpc.rl.selection import plateau
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        n = int(rng.integers(1, 30))
+        steps = np.sort(rng.choice(np.arange(0, 200_000, 2048), n, replace=False))
+        evals = pd.DataFrame({"num_timesteps": steps, "score": rng.integers(0, 8, n) / 4})  # ties on purpose
+        total, min_steps, window = int(steps[-1] + rng.integers(0, 9000)), int(rng.choice([0, 50_000, 100_000])), float(rng.choice([0.25, 0.5]))
+        p = plateau(evals, total, min_steps, window)
+        early, late = evals[evals.num_timesteps <= (1 - window) * total], evals[evals.num_timesteps > (1 - window) * total]
+        expected = total >= min_steps and len(early) > 0 and (len(late) == 0 or early.score.min() <= late.score.min())
+        assert p.plateaued == expected
+        assert plateau(evals, p.steps_needed, min_steps, window).plateaued
+        if p.steps_needed - 1 >= steps[-1]:
+            assert not plateau(evals, p.steps_needed - 1, min_steps, window).plateaued
+
+
+def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "state.json").write_text('{"num_timesteps": 120000}')
+    rows = [[0, 10.0, 1.5, 0, 2.0, 0.0, 1.7], [40000, 12.0, 1.3, 0, 1.0, 0.0, 1.4], [100000, 12.0, 1.2, 0, 1.0, 0.0, 1.3]]
+    pd.DataFrame(rows, columns=["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops", "violated_intervals",
+                                "infeasible_intervals", "score"]).to_csv(tmp_path / "eval.csv", index=False)
+    r = subprocess.run([sys.executable, "-m", "asnmpc.cli", "agents", "status", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    # The best, at 100,000 steps, lies in the last quarter of 120,000: the rule holds from 133,334 steps on.
+    assert "not plateaued" in r.stdout and "step 100,000 of 120,000" in r.stdout and "--steps 133334" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "asnmpc.cli", "agents", "status", str(tmp_path), "--window", "0.1"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "plateaued: " in r.stdout and "not plateaued" not in r.stdout
 
 
 def test_rewinding_the_logs_to_a_checkpoint_keeps_their_rows_up_to_it_and_their_line_endings(tmp_path):

@@ -7,9 +7,13 @@ import json
 import shutil
 from pathlib import Path
 
+import pandas as pd
+
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
+from asnmpc.rl.checkpoint import MONITOR_HEADER_LINES
 from asnmpc.rl.policy import LAYOUT
+from asnmpc.rl.selection import PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present.
@@ -61,3 +65,47 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR) -> Path:
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     return dest
+
+
+def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: float = PLATEAU_WINDOW) -> tuple[Plateau, dict]:
+    """Where the training in ``folder`` (a run folder or a shipped agent) stands: the stopping rule on its
+    ``eval.csv`` over the steps of its checkpoint (or of its last evaluation), and a record of the checkpoint,
+    the evaluations and the training episodes."""
+    folder = Path(folder)
+    if not 0.0 <= window < 1.0:
+        raise UserError(f"--window: expected a fraction of the steps in [0, 1), got {window}")
+    path = folder / "eval.csv"
+    if not path.is_file():
+        raise UserError(f"{folder}: no eval.csv (expected a training run folder or a shipped agent with evaluations)")
+    evals = pd.read_csv(path)
+    if "score" not in evals or evals.score.isna().all():
+        raise UserError(f"{path}: no scored evaluation in it (expected the columns num_timesteps and score)")
+    state = folder / "checkpoints" / "state.json"
+    checkpoint = int(json.loads(state.read_text())["num_timesteps"]) if state.is_file() else None
+    p = plateau(evals, checkpoint, min_steps, window)
+    best = evals[evals.num_timesteps == p.best_step].iloc[0]
+    record = {
+        "checkpoint step": "none" if checkpoint is None else checkpoint,
+        "evaluations": int(evals.score.notna().sum()),
+        "last evaluation step": p.steps,
+        "first score (m)": float(evals.score.dropna().iloc[0]),
+        "best score (m)": p.best_score,
+        "best step": p.best_step,
+        "best mean max abs e_lat (m)": float(best.mean_max_abs_e_lat_m),
+        "best early stops": int(best.early_stops),
+    }
+    monitor = folder / "monitor.monitor.csv"
+    if monitor.is_file():
+        episodes = pd.read_csv(monitor, skiprows=MONITOR_HEADER_LINES - 1)
+        last = episodes.tail(max(len(episodes) // 4, 1))
+        record["training episodes"] = len(episodes)
+        record["median episode length, last quarter (steps)"] = float(last.l.median()) if len(last) else float("nan")
+    return p, record
+
+
+def plateau_verdict(folder: Path, p: Plateau, window: float = PLATEAU_WINDOW) -> str:
+    """One line: whether the training has plateaued by the rule, and if not how to go on to where it can."""
+    where = f"the best evaluation (score {p.best_score:.3f} m) is at step {p.best_step:,} of {p.steps:,}"
+    if p.plateaued:
+        return f"plateaued: {where}, and none of the last {window:.0%} of the steps beat it"
+    return f"not plateaued: {where}; go on with asnmpc train --resume {folder} --steps {p.steps_needed} (and on while it improves)"
