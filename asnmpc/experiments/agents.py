@@ -108,4 +108,4 @@ def plateau_verdict(folder: Path, p: Plateau, window: float = PLATEAU_WINDOW) ->
     where = f"the best evaluation (score {p.best_score:.3f} m) is at step {p.best_step:,} of {p.steps:,}"
     if p.plateaued:
         return f"plateaued: {where}, and none of the last {window:.0%} of the steps beat it"
-    return f"not plateaued: {where}; go on with asnmpc train --resume {folder} --steps {p.steps_needed} (and on while it improves)"
+    return f"not plateaued: {where}; go on with asnmpc train --resume {folder} --steps {p.steps_needed}"
