@@ -320,9 +320,11 @@ def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
     assert r.returncode == 0, r.stderr
     # The best, at 100,000 steps, lies in the last quarter of 120,000: the rule holds from 133,334 steps on.
     assert "not plateaued" in r.stdout and "step 100,000 of 120,000" in r.stdout and "--steps 133334" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "asnmpc.cli", "agents", "status", str(tmp_path), "--window", "0.1"],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and "plateaued: " in r.stdout and "not plateaued" not in r.stdout
+    from asnmpc.experiments.agents import plateau_verdict, training_status
+
+    p, record = training_status(tmp_path, window=0.1)  # 100,000 is not in the last 10 % of 120,000 steps
+    assert p.plateaued and record["checkpoint step"] == 120000 and record["best step"] == 100000
+    assert plateau_verdict(tmp_path, p, 0.1).startswith("plateaued: ")
 
 
 def test_rewinding_the_logs_to_a_checkpoint_keeps_their_rows_up_to_it_and_their_line_endings(tmp_path):
