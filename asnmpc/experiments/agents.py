@@ -87,7 +87,7 @@ def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: fl
     record = {
         "checkpoint step": "none" if checkpoint is None else checkpoint,
         "evaluations": int(evals.score.notna().sum()),
-        "last evaluation step": p.steps,
+        "last evaluation step": int(evals.num_timesteps.max()),
         "first score (m)": float(evals.score.dropna().iloc[0]),
         "best score (m)": p.best_score,
         "best step": p.best_step,

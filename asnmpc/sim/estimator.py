@@ -49,7 +49,8 @@ class MovingAverage:
         self.n = window_lengths(windows)
         depth = int(self.n.max())
         self._buf = np.zeros((depth, NX))
-        # For each count of measurements taken so far (1..depth): how many each state averages, and which rows.
+        # Indexed by the count of measurements taken so far (1..depth; 0 is not used): how many each state
+        # averages, and which rows of the buffer.
         self._used = [np.minimum(self.n, c) for c in range(depth + 1)]
         self._rows = [np.arange(depth)[:, None] < used[None, :] for used in self._used]
         self._count = 0
