@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -162,3 +164,37 @@ def test_an_eval_stopped_by_sigterm_ends_its_running_jobs_and_says_how_to_finish
     assert "Traceback" not in stderr and not (folder / "runs.csv").exists()
     assert waited < 10.0
     assert f"of 4 jobs finished in {folder}: run the rest with asnmpc eval --resume {folder}" in stderr.splitlines()[-1]
+
+
+@pytest.mark.parametrize("during", ["rollout", "evaluation"])
+def test_a_signal_between_two_workers_replies_stops_the_training_at_the_step(tmp_path, during):
+    """SIGTERM while the trainer waits for its second worker's reply, the first one's read (``slow_workers``): the
+    training stops after that step, its workers closed, within a second or two; it does not wait on forever."""
+    script = Path(__file__).with_name("slow_workers.py")
+    args = [sys.executable, str(script), str(tmp_path / "run"), *(["--eval"] if during == "evaluation" else [])]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise AssertionError("the stopped training hung") from None
+    assert proc.returncode == 0, err
+    seconds, left = re.fullmatch(r"stopped (\S+) s after the signal; workers left: (\d+)", out.strip()).groups()
+    assert float(seconds) < 5.0 and int(left) == 0
+
+
+def test_a_deferred_stop_asks_on_the_first_signal_and_interrupts_on_the_second():
+    from asnmpc.signals import deferred_stop
+
+    before = signal.getsignal(signal.SIGTERM)
+    with deferred_stop() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.1)  # the handler has run: nothing raised
+        assert stop.asked
+        with pytest.raises(KeyboardInterrupt):
+            stop.check()
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)
+    assert signal.getsignal(signal.SIGTERM) is before

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import CallbackList, ProgressBarCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ProgressBarCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
@@ -25,7 +25,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from asnmpc.errors import UserError
 from asnmpc.rl.checkpoint import AtomicCheckpoint, FreshEpisodes, read_resume_state, rewind_logs, save_model_atomic, set_rng_state
 from asnmpc.rl.selection import SeededEval, SelectionScore
-from asnmpc.signals import leave_signals_to_parent
+from asnmpc.signals import StopRequest, deferred_stop, leave_signals_to_parent
 from asnmpc.threads import single_thread
 
 EnvFactory = Callable[[], object]
@@ -51,65 +51,80 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     """
     folder = Path(folder)
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
-    vec = vector_env([worker(make_env) for _ in range(n_envs)], executor, address)
-    last = folder / "checkpoints" / "last.zip"
-    resuming = resume and last.is_file()
-    state = read_resume_state(last) if resuming else None
-    if resuming and state is None:
-        say(f"{last}: a checkpoint without its random state (an older asnmpc): training continues, not as it would have uninterrupted")
-    if state is not None:
-        rewind_logs(folder, state)
-    monitor = folder / "monitor.monitor.csv"
-    kept = folder / ".monitor.before-resume.csv"
-    if resuming and monitor.is_file():
-        os.replace(monitor, kept)
-    vec = VecMonitor(vec, str(folder / "monitor"))
-    if resuming:
-        # VecMonitor truncates its file: put the earlier episodes back and append the new ones to them.
-        vec.results_writer.close()
-        if kept.is_file():
-            os.replace(kept, monitor)
-        vec.results_writer = ResultsWriter(str(folder / "monitor"), override_existing=False)
-        if state is None and (folder / "logs" / "progress.csv").is_file():
-            steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]
-            os.replace(folder / "logs" / "progress.csv", folder / "logs" / f"progress.before-{steps}.csv")
-    vec.seed(seed)
-    if resuming:
-        model = PPO.load(str(last), env=vec, device="cpu")
-    else:
-        model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
-        if init_params is not None:
-            model.policy.load_state_dict(init_params)
-        if init_logits is not None:
-            with torch.no_grad():
-                model.policy.action_net.bias += torch.as_tensor(init_logits, dtype=model.policy.action_net.bias.dtype)
-    model.set_logger(configure(str(folder / "logs"), ["csv", "tensorboard"]))
-    checkpoint = AtomicCheckpoint(folder, max(checkpoint_every, 1), monitor)
-    callbacks = [FreshEpisodes(seed), checkpoint]
-    eval_vec = None
-    if eval_every > 0 and make_eval_env is not None:
-        # Its workers run only between rollouts, so on Ray they reserve no CPU of the training's.
-        evaluators = vector_env([worker(make_eval_env) for _ in range(eval_episodes)], executor, address, num_cpus=0.0)
-        eval_vec = VecMonitor(evaluators)  # wrapped like the training env (SB3's EvalCallback warns on a mismatch); logs to no file
-        callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, score, best_name))
-    bar = ClosingProgressBar() if show else None
-    if bar is not None:
-        callbacks.append(bar)  # last, where SB3's progress_bar=True puts it
-    remaining = total_steps - model.num_timesteps
-    if state is not None:
-        set_rng_state(state["rng"])  # after the load, which re-seeds them
-    try:
-        if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False)
-        checkpoint.save()
-        save_model_atomic(model, folder / final_name)
-    finally:
+    with deferred_stop() as stop:  # a signal stops the training between two steps (asnmpc.signals)
+        vec = vector_env([worker(make_env) for _ in range(n_envs)], executor, address)
+        last = folder / "checkpoints" / "last.zip"
+        resuming = resume and last.is_file()
+        state = read_resume_state(last) if resuming else None
+        if resuming and state is None:
+            say(f"{last}: a checkpoint without its random state (an older asnmpc): training continues, not as it would have uninterrupted")
+        if state is not None:
+            rewind_logs(folder, state)
+        monitor = folder / "monitor.monitor.csv"
+        kept = folder / ".monitor.before-resume.csv"
+        if resuming and monitor.is_file():
+            os.replace(monitor, kept)
+        vec = VecMonitor(vec, str(folder / "monitor"))
+        if resuming:
+            # VecMonitor truncates its file: put the earlier episodes back and append the new ones to them.
+            vec.results_writer.close()
+            if kept.is_file():
+                os.replace(kept, monitor)
+            vec.results_writer = ResultsWriter(str(folder / "monitor"), override_existing=False)
+            if state is None and (folder / "logs" / "progress.csv").is_file():
+                steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]
+                os.replace(folder / "logs" / "progress.csv", folder / "logs" / f"progress.before-{steps}.csv")
+        vec.seed(seed)
+        if resuming:
+            model = PPO.load(str(last), env=vec, device="cpu")
+        else:
+            model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
+            if init_params is not None:
+                model.policy.load_state_dict(init_params)
+            if init_logits is not None:
+                with torch.no_grad():
+                    model.policy.action_net.bias += torch.as_tensor(init_logits, dtype=model.policy.action_net.bias.dtype)
+        model.set_logger(configure(str(folder / "logs"), ["csv", "tensorboard"]))
+        checkpoint = AtomicCheckpoint(folder, max(checkpoint_every, 1), monitor)
+        callbacks = [FreshEpisodes(seed), checkpoint, StopWhenAsked(stop)]
+        eval_vec = None
+        if eval_every > 0 and make_eval_env is not None:
+            # Its workers run only between rollouts, so on Ray they reserve no CPU of the training's.
+            evaluators = vector_env([worker(make_eval_env) for _ in range(eval_episodes)], executor, address, num_cpus=0.0)
+            eval_vec = VecMonitor(evaluators)  # wrapped like the training env (SB3's EvalCallback warns on a mismatch); logs to no file
+            callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, score, best_name,
+                                        between_steps=stop.check))
+        bar = ClosingProgressBar() if show else None
         if bar is not None:
-            bar.close()
-        vec.close()
-        if eval_vec is not None:
-            eval_vec.close()
+            callbacks.append(bar)  # last, where SB3's progress_bar=True puts it
+        remaining = total_steps - model.num_timesteps
+        if state is not None:
+            set_rng_state(state["rng"])  # after the load, which re-seeds them
+        try:
+            if remaining > 0:
+                model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False)
+            checkpoint.save()
+            save_model_atomic(model, folder / final_name)
+        finally:
+            if bar is not None:
+                bar.close()
+            vec.close()
+            if eval_vec is not None:
+                eval_vec.close()
     return model
+
+
+class StopWhenAsked(BaseCallback):
+    """Ends ``learn`` with ``KeyboardInterrupt`` after the environment step during which Ctrl-C or SIGTERM came
+    (``StopRequest``): every worker has answered by then."""
+
+    def __init__(self, stop: StopRequest) -> None:
+        super().__init__()
+        self.stop = stop
+
+    def _on_step(self) -> bool:
+        self.stop.check()
+        return True
 
 
 class ClosingProgressBar(ProgressBarCallback):

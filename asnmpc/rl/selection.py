@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -97,9 +98,9 @@ class SeededEval(EvalCallback):
     """
 
     def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, score: SelectionScore,
-                 best_name: str = "best.zip") -> None:
+                 best_name: str = "best.zip", between_steps: Callable[[], None] = lambda: None) -> None:
         super().__init__(eval_env, n_eval_episodes=n_episodes, eval_freq=eval_freq, deterministic=True, warn=False, verbose=0)
-        self.folder, self.seed, self.score, self.best_name = folder, seed, score, best_name
+        self.folder, self.seed, self.score, self.best_name, self.between_steps = folder, seed, score, best_name, between_steps
         state = folder / "eval.json"
         self.best_score = float(json.loads(state.read_text())["best_score"]) if state.is_file() else float("inf")
         self._running: dict[int, tuple[float, int, int]] = {}  # worker -> its episode so far: max |e_lat|, violated, infeasible
@@ -107,7 +108,8 @@ class SeededEval(EvalCallback):
 
     def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
         """Called by ``evaluate_policy`` after every step of every evaluation worker ``i``: per episode, its
-        max |e_lat| (m), the violated and infeasible intervals and, at its end, whether it stopped early."""
+        max |e_lat| (m), the violated and infeasible intervals and, at its end, whether it stopped early. Then
+        ``between_steps`` runs (it may raise, e.g. ``StopRequest.check``: every worker has answered by then)."""
         super()._log_success_callback(locals_, globals_)
         i, info = locals_["i"], locals_["info"]
         e_lat, violated, infeasible = self._running.pop(i, (0.0, 0, 0))
@@ -118,6 +120,7 @@ class SeededEval(EvalCallback):
             self._episodes.append((e_lat, early, violated, infeasible))
         else:
             self._running[i] = (e_lat, violated, infeasible)
+        self.between_steps()
 
     def _on_training_start(self) -> None:
         # Count calls from the step counter, so that a resumed training evaluates at the same steps.
