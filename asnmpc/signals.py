@@ -37,7 +37,7 @@ class StopRequest:
 
     def ask(self, signum, frame) -> None:
         if self.asked:
-            raise KeyboardInterrupt
+            _interrupt(signum, frame)
         self.asked = True
 
     def check(self) -> None:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from cli_run import QUICK_ABLATE, run_cli
 
 from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.params import VehicleParams
@@ -12,13 +14,27 @@ from asnmpc.vehicle.params import VehicleParams
 SHARED = Path(__file__).resolve().parent.parent.parent / "shared" / "tracks" / "tum-control"
 
 
+def _user_folders(tmp_path_factory) -> dict[str, str]:
+    """A new folder for user tracks; the session's cache of compiled solvers."""
+    home = tmp_path_factory.mktemp("asnmpc-home")
+    return {"ASNMPC_HOME": str(home / "data"), "ASNMPC_CACHE": str(tmp_path_factory.getbasetemp() / "asnmpc-cache")}
+
+
 @pytest.fixture(autouse=True)
 def _isolated_home(tmp_path_factory, monkeypatch):
     """Keep user tracks and caches of every test out of the real home folder."""
-    home = tmp_path_factory.mktemp("asnmpc-home")
-    monkeypatch.setenv("ASNMPC_HOME", str(home / "data"))
-    cache = tmp_path_factory.getbasetemp() / "asnmpc-cache"
-    monkeypatch.setenv("ASNMPC_CACHE", str(cache))
+    for key, value in _user_folders(tmp_path_factory).items():
+        monkeypatch.setenv(key, value)
+
+
+@pytest.fixture(scope="session")
+def quick_ablate(tmp_path_factory) -> Path:
+    """The folder of one uninterrupted ``QUICK_ABLATE``, run once for the tests that read it (none may change it)."""
+    root = tmp_path_factory.mktemp("quick-ablate")
+    r = run_cli(*QUICK_ABLATE, f"paths.runs_dir={root}", env={**os.environ, **_user_folders(tmp_path_factory)})
+    assert r.returncode == 0, r.stderr
+    (folder,) = (root / "ablate").iterdir()
+    return folder
 
 
 @pytest.fixture

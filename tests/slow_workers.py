@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from asnmpc.rl.ppo import train
+from asnmpc.signals import interrupt_on_sigterm
 
 DELAY_S = 0.3
 SIGNAL_AFTER_S = 5.0
@@ -34,7 +35,10 @@ class SlowEnv(gym.Env):
     action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
 
     def __init__(self) -> None:
-        self.delay_s = 0.0 if multiprocessing.current_process().name in ("ForkProcess-1", "ForkProcess-3") else DELAY_S
+        name = multiprocessing.current_process().name
+        if not name.startswith("ForkProcess-"):  # else every worker would wait alike and the test would reproduce nothing
+            raise RuntimeError(f"expected a forked worker named ForkProcess-N, got {name!r}")
+        self.delay_s = 0.0 if name in ("ForkProcess-1", "ForkProcess-3") else DELAY_S
         self.t = 0
 
     def reset(self, seed=None, options=None):
@@ -51,7 +55,7 @@ class SlowEnv(gym.Env):
 def main(folder: Path, with_eval: bool) -> None:
     sent = []
     timer = threading.Timer(SIGNAL_AFTER_S, lambda: (sent.append(time.monotonic()), os.kill(os.getpid(), signal.SIGTERM)))
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))  # as the CLI's main does
+    interrupt_on_sigterm()  # as the CLI's main does
     timer.start()
     try:
         train(folder, SlowEnv, 2, 10_000, {"n_steps": 8, "batch_size": 8, "n_epochs": 1}, 0, 16, 16 if with_eval else 0,

@@ -2,16 +2,11 @@
 
 import json
 import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
-
-
-def run_cli(*args, cwd=None):
-    """Run ``asnmpc`` in a subprocess, as a user would."""
-    return subprocess.run([sys.executable, "-m", "asnmpc.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+from cli_run import run_cli
 
 
 def test_tracks_list_shows_builtins():

@@ -1,20 +1,14 @@
 """Evaluation and ablation: metrics, paired noise, resume, the quick ablate, plots and errors."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pandas as pd
 import pytest
+from cli_run import run_cli
 
 from asnmpc.analysis.tables import paired_bootstrap, summarize
 from asnmpc.sim.metrics import summarize as run_summary
 
 FAST = ["sim.duration_s=4"]
-
-
-def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "asnmpc.cli", *args], capture_output=True, text=True, timeout=900, cwd=cwd)
 
 
 def test_metrics_on_a_synthetic_log():
@@ -202,6 +196,28 @@ def test_a_policy_bound_to_one_controller_pairs_it_with_a_shipped_agent(tmp_path
     assert bad.returncode == 2 and "--policy" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()
 
 
+@pytest.mark.parametrize("adapts", [True, False])
+def test_the_map_of_kappa_and_t_u_is_drawn_where_they_change(tmp_path, adapts):
+    from asnmpc.experiments.evaluate import draw
+    from asnmpc.experiments.jobs import Job
+
+    n = 500
+    t = np.arange(n) * 0.02
+    runs = []
+    for c in ("ssnmpc", "asnmpc"):
+        kappa = np.where(t < 5.0, 0.4, 1.0 if adapts and c == "asnmpc" else 0.4)
+        log = pd.DataFrame({"t": t, "x_pos": 30 * np.cos(t / 3), "y_pos": 30 * np.sin(t / 3), "e_lat": 0.1 * np.sin(t), "e_v": 0.0 * t,
+                            "v_lon": 10 + 0 * t, "psi_dot": 0.3 + 0 * t, "a": 0 * t, "status": ["ok"] * n, "kappa": kappa, "n_u": 15 + 0 * t})
+        job = Job(c, "accurate", "oval", 0)
+        (tmp_path / "jobs" / job.key).mkdir(parents=True)
+        log.to_parquet(tmp_path / "jobs" / job.key / "log.parquet")
+        runs.append({"controller": c, "scenario": "accurate", "track": "oval", "seed": 0})
+    names = {p.name for p in draw(tmp_path, pd.DataFrame(runs), [])}
+    assert names == {f"accurate_oval_{k}.png" for k in ("deviations", "gg", "heatmap", "status", "boxplot")} | (
+        {"accurate_oval_kappa_tu.png"} if adapts else set())
+    assert {p.name for p in (tmp_path / "plots").iterdir()} == names
+
+
 @pytest.fixture(scope="module")
 def eval_folder(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval")
@@ -219,7 +235,8 @@ def test_eval_writes_tables_logs_and_plots(eval_folder):
     summary = pd.read_csv(folder / "summary.csv")
     assert "improvement_max_e_lat_pct" in summary.columns
     pngs = sorted((folder / "plots").glob("*.png"))
-    assert {p.name.split("oval_")[1] for p in pngs} == {"deviations.png", "gg.png", "heatmap.png", "kappa_tu.png", "status.png", "boxplot.png"}
+    # No controller changes kappa or T_u here, so there is no map of them.
+    assert {p.name.split("oval_")[1] for p in pngs} == {"deviations.png", "gg.png", "heatmap.png", "status.png", "boxplot.png"}
     assert all(p.stat().st_size > 5000 for p in pngs)
     assert "gain over ssnmpc" in stdout and "nmpc" in stdout
 
@@ -247,10 +264,8 @@ def test_resume_skips_finished_jobs(eval_folder):
     pd.testing.assert_frame_equal(before.drop(columns=["solve_ms_mean", "solve_ms_p99"]), after.drop(columns=["solve_ms_mean", "solve_ms_p99"]))
 
 
-def test_quick_ablate_end_to_end(tmp_path):
-    r = run_cli("ablate", "--quick", "--controller", "nmpc", "--controller", "ssnmpc", "sim.duration_s=3", f"paths.runs_dir={tmp_path}")
-    assert r.returncode == 0, r.stderr
-    (folder,) = (tmp_path / "ablate").iterdir()
+def test_quick_ablate_end_to_end(quick_ablate):
+    folder = quick_ablate
     runs = pd.read_csv(folder / "runs.csv")
     assert set(runs.track) == {"monteblanco", "modena"} and set(runs.scenario) == {"nominal", "accurate", "feasibility"}
     report = (folder / "report.md").read_text()
@@ -291,6 +306,7 @@ def test_executor_local_pool_runs_jobs_in_parallel():
     assert sorted(run_all(pow, [(2, 3), (3, 2), (4, 2)], "local", workers=2)) == [8, 9, 16]
 
 
+@pytest.mark.ray
 def test_ray_sweep_gives_the_local_pools_table(eval_folder, tmp_path):
     """The eval sweep of ``eval_folder`` (local pool) run again as Ray tasks on a local Ray."""
     pytest.importorskip("ray")

@@ -83,6 +83,7 @@ def _env_workers(pid: int) -> list[int]:
     return found
 
 
+@pytest.mark.ray
 def test_a_killed_ray_worker_stops_the_training_with_a_checkpoint_to_resume(tmp_path):
     # No --n-envs: one worker per CPU of the (local) cluster.
     args = [sys.executable, "-m", "asnmpc.cli", "train", "--executor", "ray", "--steps", "100000", *TINY,
@@ -113,6 +114,7 @@ def test_a_killed_ray_worker_stops_the_training_with_a_checkpoint_to_resume(tmp_
     assert json.loads(state().read_text())["num_timesteps"] == at + 16 and (folder / "policy.zip").is_file()
 
 
+@pytest.mark.ray
 def test_bench_rl_times_the_ray_workers_beside_the_local_ones(tmp_path):
     import pandas as pd
 

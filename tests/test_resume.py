@@ -15,13 +15,9 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from cli_run import QUICK_ABLATE, run_cli
 
 TIMING = ["solve_ms_mean", "solve_ms_p99"]
-ABLATE = ["ablate", "--quick", "--controller", "nmpc", "--controller", "ssnmpc", "--workers", "1", "sim.duration_s=2"]
-
-
-def _cli(*args, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "asnmpc.cli", *args], capture_output=True, text=True, timeout=900, cwd=cwd)
 
 
 def _start(*args) -> subprocess.Popen:
@@ -48,24 +44,21 @@ def _kill_when(proc: subprocess.Popen, ready) -> None:
     proc.wait()
 
 
-def test_a_killed_ablate_resumes_to_the_same_tables(tmp_path):
-    ref = _cli(*ABLATE, f"paths.runs_dir={tmp_path / 'a'}")
-    assert ref.returncode == 0, ref.stderr
-    (ref_folder,) = (tmp_path / "a" / "ablate").iterdir()
-
+def test_a_killed_ablate_resumes_to_the_same_tables(quick_ablate, tmp_path):
+    ref_folder = quick_ablate
     root = tmp_path / "b"
-    proc = _start(*ABLATE, f"paths.runs_dir={root}")
+    proc = _start(*QUICK_ABLATE, f"paths.runs_dir={root}")
     _kill_when(proc, lambda: len(list(root.glob("ablate/*/jobs/*/summary.json"))) >= 2)
     (folder,) = (root / "ablate").iterdir()
     assert not (folder / "runs.csv").exists()
     done = len(list(folder.glob("jobs/*/summary.json")))
-    r = _cli(*ABLATE, "--resume", str(folder))
+    r = run_cli(*QUICK_ABLATE, "--resume", str(folder))
     assert r.returncode == 0, r.stderr
     assert len(list(folder.glob("jobs/*/summary.json"))) == len(list(ref_folder.glob("jobs/*/summary.json"))) > done
     a, b = (pd.read_csv(f / "runs.csv").drop(columns=TIMING) for f in (ref_folder, folder))
     pd.testing.assert_frame_equal(a, b)
     # The same study with other options is refused rather than mixed into the folder.
-    other = _cli(*ABLATE[:-1], "sim.duration_s=3", "--resume", str(folder))
+    other = run_cli(*QUICK_ABLATE[:-1], "sim.duration_s=3", "--resume", str(folder))
     assert other.returncode == 2 and "another study" in other.stderr
 
 
@@ -88,7 +81,7 @@ def test_a_killed_training_resumes_to_the_uninterrupted_policy(tmp_path):
     tiny = ["--n-envs", "1", "--steps", "40", "ppo.n_steps=8", "ppo.batch_size=4", "ppo.n_epochs=2", "ppo.checkpoint_every=8",
             "ppo.eval_every=16", "ppo.eval_episodes=1", "rl.time_limit_s=3", "sim.duration_s=6", "controller.mpc.N=12",
             "controller.mpc.n_u=8"]
-    ref = _cli("train", *tiny, f"paths.runs_dir={tmp_path / 'a'}")
+    ref = run_cli("train", *tiny, f"paths.runs_dir={tmp_path / 'a'}")
     assert ref.returncode == 0, ref.stderr
     (ref_folder,) = (tmp_path / "a" / "train").iterdir()
 
@@ -101,7 +94,7 @@ def test_a_killed_training_resumes_to_the_uninterrupted_policy(tmp_path):
     at_kill = json.loads(state().read_text())["num_timesteps"]
     checkpoint, _ = _params(folder / "checkpoints" / "last.zip")
     assert checkpoint.num_timesteps == at_kill and checkpoint.policy.optimizer.state_dict()["state"]  # Adam's moments are kept
-    r = _cli("train", "--resume", str(folder))
+    r = run_cli("train", "--resume", str(folder))
     assert r.returncode == 0, r.stderr
     assert json.loads(state().read_text())["num_timesteps"] == 40
 

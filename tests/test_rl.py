@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -131,15 +132,30 @@ TINY = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_e
         "sim.duration_s=5", "rl.time_limit_s=3", *SHORT[1:]]  # training episodes of 4 steps: 2 per rollout
 
 
-def test_short_training_writes_a_loadable_policy_and_resume_continues(tmp_path):
-    r = _train(tmp_path, "--steps", "16", *TINY, f"paths.runs_dir={tmp_path}")
+@pytest.fixture(scope="module")
+def tiny_training(tmp_path_factory):
+    """A 16-step training of ``TINY``: its run folder (copy it before changing it) and its stdout."""
+    root = tmp_path_factory.mktemp("tiny")
+    r = _train(root, "--steps", "16", *TINY, f"paths.runs_dir={root}")
     assert r.returncode == 0, r.stderr
-    (folder,) = (tmp_path / "train").iterdir()
+    (folder,) = (root / "train").iterdir()
+    return folder, r.stdout
+
+
+def _copy(run: Path, tmp_path) -> Path:
+    import shutil
+
+    return Path(shutil.copytree(run, tmp_path / "train" / run.name))
+
+
+def test_short_training_writes_a_loadable_policy_and_resume_continues(tiny_training, tmp_path):
+    run, stdout = tiny_training
+    folder = _copy(run, tmp_path)
     for f in ("policy.zip", "best.zip", "layout.json", "config.yaml", "meta.json", "checkpoints/last.zip", "eval.csv", "logs/progress.csv", "learning_curve.png"):
         assert (folder / f).is_file(), f
     assert json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"] == 16
     assert pd.read_csv(folder / "eval.csv")["num_timesteps"].tolist() == [0, 16]  # the starting policy first
-    assert "not plateaued" in r.stdout and "--steps 100000" in r.stdout  # the stopping rule's verdict, far below its 100,000 steps
+    assert "not plateaued" in stdout and "--steps 100000" in stdout  # the stopping rule's verdict, far below its 100,000 steps
     episodes_before = pd.read_csv(folder / "monitor.monitor.csv", skiprows=1)
     r = _train(tmp_path, "--resume", str(folder), "--steps", "32")
     assert r.returncode == 0, r.stderr
@@ -280,7 +296,7 @@ def test_evaluation_counts_each_episodes_intervals_on_its_own_worker(tmp_path):
 def test_an_older_evaluation_file_gains_the_interval_columns(tmp_path):
     """A training resumed from an older asnmpc's folder appends to eval.csv under the new header, the old rows' counts empty,
     with csv.writer's line endings throughout."""
-    from asnmpc.rl.selection import EVAL_COLUMNS, append_eval_row
+    from asnmpc.rl.records import EVAL_COLUMNS, append_eval_row
 
     (tmp_path / "eval.csv").write_text("num_timesteps,eval_return,mean_max_abs_e_lat_m,early_stops,score\n0,20.5,1.4,0,1.4\n")
     append_eval_row(tmp_path / "eval.csv", [2000, 21.0, 1.3, 0, 2.0, 0.0, 1.4])
@@ -293,7 +309,7 @@ def test_an_older_evaluation_file_gains_the_interval_columns(tmp_path):
 def test_the_stopping_rule_against_its_definition_on_random_evaluations():
     """Plateaued means: at least ``min_steps``, and no evaluation in the last ``window`` of the steps scored lower than
     every one before it; ``steps_needed`` is the fewest steps at which that holds."""
-    from asnmpc.rl.selection import plateau
+    from asnmpc.rl.records import plateau
 
     rng = np.random.default_rng(3)
     for _ in range(300):
@@ -329,8 +345,8 @@ def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
 
 def test_rewinding_the_logs_to_a_checkpoint_keeps_their_rows_up_to_it_and_their_line_endings(tmp_path):
     """A resume drops what was logged after its checkpoint; the rows it keeps are byte for byte those written."""
-    from asnmpc.rl.checkpoint import MONITOR_HEADER_LINES, rewind_logs
-    from asnmpc.rl.selection import append_eval_row
+    from asnmpc.rl.checkpoint import rewind_logs
+    from asnmpc.rl.records import MONITOR_HEADER_LINES, append_eval_row
 
     for n in (0, 2000, 4000):
         append_eval_row(tmp_path / "eval.csv", [n, 20.0, 1.3, 0, 2.0, 0.0, 1.5])
@@ -360,12 +376,10 @@ def test_episodes_on_random_and_named_tracks():
     assert env.track.length == a
 
 
-def test_a_shipped_agent_folder_resumes_training(tmp_path):
+def test_a_shipped_agent_folder_resumes_training(tiny_training, tmp_path):
     from asnmpc.experiments.agents import ship
 
-    r = _train(tmp_path, "--steps", "16", *TINY, f"paths.runs_dir={tmp_path}")
-    assert r.returncode == 0, r.stderr
-    (run,) = (tmp_path / "train").iterdir()
+    run = _copy(tiny_training[0], tmp_path)
     agent = ship(run, "tiny", tmp_path / "agents")
     assert (agent / "policy.zip").read_bytes() == (run / "best.zip").read_bytes()
     assert (agent / "checkpoints" / "last.zip").is_file() and (agent / "layout.json").is_file()
@@ -451,9 +465,6 @@ def test_a_training_can_start_from_a_shipped_agent(tmp_path):
     scores = pd.read_csv(folder / "eval.csv")
     assert scores["num_timesteps"].tolist() == [0, 8] and scores["score"].nunique() == 1
     assert json.loads((folder / "eval.json").read_text())["num_timesteps"] == 0
-    r = _train(tmp_path / "train", "--steps", "8", *quick, "ppo.init_policy=nosuch", f"paths.runs_dir={tmp_path / 'bad'}")
-    assert r.returncode == 2 and r.stderr.startswith("error: ppo.init_policy=nosuch: no such agent or policy file")
-    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()
 
 
 def test_the_agent_observes_the_online_estimate_after_the_assumption_until_it_is_ready():

@@ -74,9 +74,9 @@ def heatmap(logs: dict[str, pd.DataFrame], track: Track, path: Path) -> Path:
 
 
 def parameters(logs: dict[str, pd.DataFrame], track: Track, Ts: float, path: Path) -> Path:
-    """kappa and T_u chosen along the track (paper Fig. 1)."""
+    """kappa and T_u chosen along the track (paper Fig. 1), for the logs that have them (at least one)."""
     adaptive = {k: v for k, v in logs.items() if "kappa" in v}
-    n = max(len(adaptive), 1)
+    n = len(adaptive)
     fig, axes = plt.subplots(2, n, figsize=(6 * n, 9), squeeze=False)
     for j, (name, log) in enumerate(adaptive.items()):
         for i, (col, label, scale) in enumerate((("kappa", "kappa", 1.0), ("n_u", "T_u [s]", Ts))):

@@ -11,9 +11,8 @@ import pandas as pd
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
-from asnmpc.rl.checkpoint import MONITOR_HEADER_LINES
 from asnmpc.rl.policy import LAYOUT
-from asnmpc.rl.selection import PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau
+from asnmpc.rl.records import MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present.

@@ -5,7 +5,9 @@ An unknown key or a value of the wrong type is one ``UserError``, never a traceb
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
@@ -176,8 +178,15 @@ def _unknown_keys(node: Any, schema: type, prefix: str = "") -> list[str]:
 def compose_config(overrides: list[str]) -> tuple[AppConfig, Any]:
     """Compose ``conf/config.yaml`` with ``overrides`` and validate it against ``AppConfig``.
 
-    Returns the typed config and the resolved OmegaConf node (for writing ``config.yaml``).
+    Returns the typed config and the resolved OmegaConf node (for writing ``config.yaml``): copies of the
+    ones composed first for the same overrides in this process (a composition takes about 0.4 s; a study
+    composes each job's config before it runs and again in the job).
     """
+    return copy.deepcopy(_composed(tuple(overrides)))
+
+
+@functools.lru_cache(maxsize=256)
+def _composed(overrides: tuple[str, ...]) -> tuple[AppConfig, Any]:
     GlobalHydra.instance().clear()
     # The schema is the base of conf/config.yaml, so every typed key can be overridden without '+'.
     ConfigStore.instance().store(name="asnmpc_schema", node=AppConfig)

@@ -93,7 +93,8 @@ PANEL_LIMIT = 8  # controllers per figure
 
 
 def draw(folder: Path, runs: pd.DataFrame, base: list[str]) -> list[Path]:
-    """The figures per (scenario, track) from each controller's first seed; box plots over all seeds.
+    """The figures per (scenario, track) from each controller's first seed (the map of kappa and T_u where
+    they change); box plots over all seeds.
 
     A group of more than ``PANEL_LIMIT`` controllers (the static grid) gets none: one panel or line per
     controller would not be readable; the grid has its own map (``plots.static_grid``).
@@ -112,9 +113,10 @@ def draw(folder: Path, runs: pd.DataFrame, base: list[str]) -> list[Path]:
             plots.deviations(logs, Path(f"{stem}_deviations.png")),
             plots.gg_diagram(logs, Ggv(cfg.vehicle.ggv), Path(f"{stem}_gg.png")),
             plots.heatmap(logs, track, Path(f"{stem}_heatmap.png")),
-            plots.parameters(logs, track, cfg.controller.mpc.Ts, Path(f"{stem}_kappa_tu.png")),
             plots.status(logs, Path(f"{stem}_status.png")),
         ]
+        if any(log[c].nunique() > 1 for log in logs.values() for c in ("kappa", "n_u") if c in log):  # an agent adapts them
+            out.append(plots.parameters(logs, track, cfg.controller.mpc.Ts, Path(f"{stem}_kappa_tu.png")))
         all_logs = {c: pd.concat([pd.read_parquet(folder / "jobs" / Job(c, sc, tr, int(s)).key / "log.parquet") for s in gc["seed"]])
                     for c, gc in g.groupby("controller")}
         out.append(plots.boxplots({f"{sc} / {tr}": all_logs}, Path(f"{stem}_boxplot.png")))

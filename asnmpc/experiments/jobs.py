@@ -91,9 +91,10 @@ def policy_for(job: Job) -> Path | None:
 
 
 def job_config(job: Job, base: list[str]):
-    """The composed config of a job: base overrides, the controller's, the scenario's, track and seed."""
+    """The composed config of a job: base overrides, the controller's, the scenario's, track and seed.
+    The jobs of a group share one composition (``compose_config``), each with its own seed."""
     policy = policy_for(job)
-    ov = [*controller_overrides(job.controller), *scenario_overrides(job.scenario), f"track.name={job.track}", f"seed={job.seed}", *base]
+    ov = [*controller_overrides(job.controller), *scenario_overrides(job.scenario), f"track.name={job.track}", *base]
     if policy is not None:
         layout_file = policy.parent / LAYOUT
         if not policy.is_file():
@@ -105,6 +106,7 @@ def job_config(job: Job, base: list[str]):
         if {f["name"] for f in layout["observation"]} >= {name for name, _ in ESTIMATE_FIELDS}:  # an agent that observes the estimate
             ov += ["estimator=innovation", "rl.observe_estimate=true"]
     cfg, node = compose_config(ov)
+    cfg.seed = node.seed = job.seed
     check_effective(cfg, base, job.controller)
     return (cfg, node), policy
 

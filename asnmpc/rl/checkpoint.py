@@ -22,8 +22,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
 from asnmpc.atomic import write_atomic, write_text_atomic
+from asnmpc.rl.records import MONITOR_HEADER_LINES
 
-MONITOR_HEADER_LINES = 2  # SB3's monitor CSV: a JSON comment line and the column names, then one row per episode
 RESUME_ENTRY = "asnmpc_resume.json"  # an extra member of a checkpoint zip (SB3's loader reads only its own)
 
 

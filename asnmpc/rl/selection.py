@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import csv
 import json
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 from stable_baselines3.common.callbacks import EvalCallback
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.rl.checkpoint import save_model_atomic
+from asnmpc.rl.records import append_eval_row
 
 
 @dataclass(frozen=True)
@@ -32,58 +30,6 @@ class SelectionScore:
         """The score of episodes with these max |e_lat| (m), early-stop flags and interval counts."""
         return float(np.mean(e_lat) + self.early_stop_m * np.mean(early) + self.violated_interval_m * np.mean(violated)
                      + self.infeasible_interval_m * np.mean(infeasible))
-
-
-# The agents issue's stopping rule: train until no evaluation of the last 25 % of the steps beat the best, and
-# to at least 100,000 steps.
-PLATEAU_WINDOW = 0.25
-PLATEAU_MIN_STEPS = 100_000
-
-
-@dataclass(frozen=True)
-class Plateau:
-    """Where a training stands by the stopping rule: its steps, the best evaluation (the first lowest score) and
-    the fewest steps at which the rule holds if no later evaluation beats that best."""
-
-    steps: int
-    best_step: int
-    best_score: float
-    steps_needed: int
-
-    @property
-    def plateaued(self) -> bool:
-        return self.steps >= self.steps_needed
-
-
-def plateau(evals: pd.DataFrame, steps: int | None = None, min_steps: int = PLATEAU_MIN_STEPS, window: float = PLATEAU_WINDOW) -> Plateau:
-    """The stopping rule on ``eval.csv``'s rows (``num_timesteps``, ``score``) of a training of ``steps`` steps
-    (default: its last evaluation's): plateaued once the steps reach ``min_steps`` and the best evaluation lies
-    before the last ``window`` (a fraction) of them."""
-    rows = evals.dropna(subset=["score"]).sort_values("num_timesteps", kind="stable").reset_index(drop=True)
-    best = int(rows.score.idxmin())
-    best_step = int(rows.num_timesteps[best])
-    needed = max(int(min_steps), math.ceil(best_step / (1.0 - window) - 1e-9))
-    last = int(rows.num_timesteps.max())
-    return Plateau(last if steps is None else max(int(steps), last), best_step, float(rows.score[best]), needed)
-
-
-EVAL_COLUMNS = ["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops", "violated_intervals", "infeasible_intervals", "score"]
-
-
-def append_eval_row(path: Path, row: list) -> None:
-    """Append ``row`` to ``eval.csv`` under ``EVAL_COLUMNS``; a file of an older asnmpc, without the interval
-    counts, is first rewritten (atomically) with those columns empty in its rows."""
-    new = not path.is_file()
-    if not new:
-        with open(path, newline="") as f:
-            header = next(csv.reader(f), [])
-        if header != EVAL_COLUMNS:
-            write_text_atomic(path, pd.read_csv(path).reindex(columns=EVAL_COLUMNS).to_csv(index=False, lineterminator="\r\n"))  # csv.writer's endings
-    with open(path, "a", newline="") as f:
-        w = csv.writer(f)
-        if new:
-            w.writerow(EVAL_COLUMNS)
-        w.writerow(row)
 
 
 class SeededEval(EvalCallback):

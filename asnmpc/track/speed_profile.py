@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+
 import numpy as np
 
 from asnmpc.vehicle.ggv import Ggv
+from asnmpc.vehicle.params import GgvParams
 
 
 def _ax_available(v: np.ndarray | float, kappa: float, ax_lim: float, ay_max: float) -> float:
@@ -20,7 +24,17 @@ def speed_profile(ds: np.ndarray, kappa: np.ndarray, ggv: Ggv, v_top: float, lap
     the curvature (1/m) at each point. Lateral limit: v^2 |kappa| <= a_y,max; longitudinal: the part of
     the ggv ellipse left over, accelerating forward and braking backward. Repeating the passes over
     ``laps`` laps makes the profile consistent where the lap closes.
+
+    The pass takes about 0.1 ms a point; a process keeps the profiles of its last few lines (a study loads
+    each of its tracks for every job).
     """
+    ds, kappa = np.asarray(ds, float), np.asarray(kappa, float)
+    return _profile(ds.tobytes(), kappa.tobytes(), dataclasses.astuple(ggv.p), float(v_top), laps).copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _profile(ds_bytes: bytes, kappa_bytes: bytes, ggv_params: tuple, v_top: float, laps: int) -> np.ndarray:
+    ds, kappa, ggv = np.frombuffer(ds_bytes), np.frombuffer(kappa_bytes), Ggv(GgvParams(*ggv_params))
     n = len(kappa)
     v_lat = np.minimum(v_top, np.sqrt(ggv.ay_max / np.maximum(np.abs(kappa), 1e-9)))
     v = v_lat.copy()
