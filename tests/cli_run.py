@@ -9,6 +9,6 @@ import sys
 QUICK_ABLATE = ("ablate", "--quick", "--controller", "nmpc", "--controller", "ssnmpc", "sim.duration_s=2")
 
 
-def run_cli(*args: str, cwd=None, env: dict | None = None, timeout: float = 900) -> subprocess.CompletedProcess:
+def run_cli(*args: str, cwd=None, timeout: float = 900) -> subprocess.CompletedProcess:
     """Run ``python -m asnmpc.cli ARGS``; its exit code, stdout and stderr come back as text."""
-    return subprocess.run([sys.executable, "-m", "asnmpc.cli", *args], capture_output=True, text=True, cwd=cwd, env=env, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "asnmpc.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=timeout)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -20,9 +19,19 @@ def _user_folders(tmp_path_factory) -> dict[str, str]:
     return {"ASNMPC_HOME": str(home / "data"), "ASNMPC_CACHE": str(tmp_path_factory.getbasetemp() / "asnmpc-cache")}
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _session_home(tmp_path_factory):
+    """Keep the user folders of the session's and the modules' fixtures, which are set up before a test's own
+    (``_isolated_home``), out of the real home folder too."""
+    with pytest.MonkeyPatch.context() as mp:
+        for key, value in _user_folders(tmp_path_factory).items():
+            mp.setenv(key, value)
+        yield
+
+
 @pytest.fixture(autouse=True)
 def _isolated_home(tmp_path_factory, monkeypatch):
-    """Keep user tracks and caches of every test out of the real home folder."""
+    """Keep user tracks and caches of every test out of the real home folder: user tracks are the test's own."""
     for key, value in _user_folders(tmp_path_factory).items():
         monkeypatch.setenv(key, value)
 
@@ -31,7 +40,7 @@ def _isolated_home(tmp_path_factory, monkeypatch):
 def quick_ablate(tmp_path_factory) -> Path:
     """The folder of one uninterrupted ``QUICK_ABLATE``, run once for the tests that read it (none may change it)."""
     root = tmp_path_factory.mktemp("quick-ablate")
-    r = run_cli(*QUICK_ABLATE, f"paths.runs_dir={root}", env={**os.environ, **_user_folders(tmp_path_factory)})
+    r = run_cli(*QUICK_ABLATE, f"paths.runs_dir={root}")
     assert r.returncode == 0, r.stderr
     (folder,) = (root / "ablate").iterdir()
     return folder
