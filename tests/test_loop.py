@@ -171,3 +171,15 @@ def test_the_presets_compose():
     assert paper.sim.estimate_window == PAPER_WINDOWS
     assert (strict.sim.actuation, strict.sim.reference, strict.sim.reference_from, strict.sim.substeps) == ("jerk", "retimed", "measured", 2)
     assert set(strict.sim.estimate_window.values()) == {1}
+
+
+def test_a_composition_is_a_copy_of_the_one_kept():
+    """``compose_config`` keeps its compositions: a caller's change to one stays its own, in the typed config and the node."""
+    from asnmpc.experiments.config import _composed
+
+    cfg, node = compose_config(["sim=strict", "seed=4"])
+    cfg.sim.duration_s, node.sim.duration_s, cfg.vehicle.ggv.ay_max_mps2 = 1.0, 1.0, 1.0
+    again, again_node = compose_config(["sim=strict", "seed=4"])
+    _composed.cache_clear()
+    fresh, fresh_node = compose_config(["sim=strict", "seed=4"])
+    assert again == fresh and again_node == fresh_node and again.sim.duration_s == 110.0 and again.vehicle.ggv.ay_max_mps2 > 5

@@ -46,6 +46,25 @@ def test_speed_profile_respects_ggv_and_closes(lib, ggv, name):
     assert np.allclose(again, t.v_ref, atol=1e-9)
 
 
+def test_a_kept_speed_profile_is_the_one_computed_afresh(lib, ggv):
+    """The profiles a process keeps: a copy each time, and a line with another ggv or top speed gets its own."""
+    import dataclasses
+
+    from asnmpc.track.speed_profile import _profile
+    from asnmpc.vehicle.ggv import Ggv
+
+    t = lib.load("oval", ggv)
+    first = speed_profile(t.ds, t.kappa, ggv, 37.5)
+    first[:] = 0.0  # a caller's change stays its own
+    kept = speed_profile(t.ds, t.kappa, ggv, 37.5)
+    _profile.cache_clear()
+    np.testing.assert_array_equal(kept, speed_profile(t.ds, t.kappa, ggv, 37.5))
+    slower = Ggv(dataclasses.replace(ggv.p, ay_max_mps2=0.5 * ggv.p.ay_max_mps2))
+    slow = speed_profile(t.ds, t.kappa, slower, 37.5)
+    assert np.all(slow <= kept + 1e-12) and np.any(slow < kept - 1.0)
+    assert speed_profile(t.ds, t.kappa, ggv, 20.0).max() <= 20.0 < kept.max()
+
+
 def test_modelled_tracks_have_their_features(lib, ggv):
     mb, mo, lv = (lib.load(n, ggv) for n in ("monteblanco", "modena", "lvms"))
     assert mb.v_max == pytest.approx(37.5) and mo.v_max == pytest.approx(37.5)
