@@ -34,13 +34,13 @@ class Mpc:
         self.s = settings
         self.stochastic = stochastic
         self.name = "snmpc" if stochastic else "nmpc"
-        self.rti = StructuredRti(vehicle, settings, cache_dir, stochastic)
         self.horizon = (settings.N + 1, settings.Ts)
         self.first_iterations = first_iterations
         self.kappa = 0.0
         self.n_u = 0
         self.sigma_w = np.zeros(3)
-        self.set_params(settings.kappa, settings.n_u, settings.sigma_w)
+        self.set_params(settings.kappa, settings.n_u, settings.sigma_w)  # bad values fail before the solver is built (compiled)
+        self.rti = StructuredRti(vehicle, settings, cache_dir, stochastic)
         self.U = np.zeros((2, settings.N))
         self._has_plan = False
         self.last: RtiResult | None = None
@@ -59,7 +59,7 @@ class Mpc:
         if sigma_w is not None:
             sig = np.asarray(sigma_w, dtype=float)
             if sig.shape != (3,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
-                raise UserError(f"sigma_w: expected 3 finite values >= 0 (v_lon, v_lat, psi_dot), got {list(np.ravel(sig))}")
+                raise UserError(f"sigma_w: expected 3 finite values >= 0 (v_lon, v_lat, psi_dot), got {[float(v) for v in np.ravel(sig)]}")
             self.sigma_w = sig
 
     def reset(self, x0: np.ndarray) -> None:
