@@ -9,13 +9,13 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from cli_run import run_cli, start_cli
 
 ray = pytest.importorskip("ray")
 
@@ -86,9 +86,8 @@ def _env_workers(pid: int) -> list[int]:
 @pytest.mark.ray
 def test_a_killed_ray_worker_stops_the_training_with_a_checkpoint_to_resume(tmp_path):
     # No --n-envs: one worker per CPU of the (local) cluster.
-    args = [sys.executable, "-m", "asnmpc.cli", "train", "--executor", "ray", "--steps", "100000", *TINY,
-            "ppo.checkpoint_every=16", "ppo.eval_every=0", f"paths.runs_dir={tmp_path}"]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    args = ["train", "--executor", "ray", "--steps", "100000", *TINY, "ppo.checkpoint_every=16", "ppo.eval_every=0", f"paths.runs_dir={tmp_path}"]
+    proc = start_cli(*args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         state = lambda: next(iter(tmp_path.glob("train/*/checkpoints/state.json")), None)  # noqa: E731
         t0 = time.monotonic()
@@ -108,8 +107,7 @@ def test_a_killed_ray_worker_stops_the_training_with_a_checkpoint_to_resume(tmp_
     assert json.loads((folder / "train.json").read_text())["n_envs"] == len(workers)
     at = json.loads(state().read_text())["num_timesteps"]
     assert "environment worker" in line and "died" in line and f"checkpoint at step {at}" in line and f"--resume {folder}" in line
-    r = subprocess.run([sys.executable, "-m", "asnmpc.cli", "train", "--resume", str(folder), "--steps", str(at + 16)],
-                       capture_output=True, text=True, timeout=600)
+    r = run_cli("train", "--resume", str(folder), "--steps", str(at + 16), timeout=600)
     assert r.returncode == 0, r.stderr
     assert json.loads(state().read_text())["num_timesteps"] == at + 16 and (folder / "policy.zip").is_file()
 
@@ -118,9 +116,8 @@ def test_a_killed_ray_worker_stops_the_training_with_a_checkpoint_to_resume(tmp_
 def test_bench_rl_times_the_ray_workers_beside_the_local_ones(tmp_path):
     import pandas as pd
 
-    r = subprocess.run([sys.executable, "-m", "asnmpc.cli", "bench", "--rl", "--executor", "ray", "--rl-steps", "2", "rl.time_limit_s=5",
-                        "controller.mpc.N=12", "controller.mpc.n_u=8", "--out", str(tmp_path / "rl.csv"), f"paths.runs_dir={tmp_path}"],
-                       capture_output=True, text=True, timeout=600)
+    r = run_cli("bench", "--rl", "--executor", "ray", "--rl-steps", "2", "rl.time_limit_s=5", "controller.mpc.N=12", "controller.mpc.n_u=8",
+                "--out", str(tmp_path / "rl.csv"), f"paths.runs_dir={tmp_path}", timeout=600)
     assert r.returncode == 0, r.stderr
     table = pd.read_csv(tmp_path / "rl.csv")
     assert list(zip(table.executor, table.workers)) == [("local", 1), ("local", 2), ("ray", 1), ("ray", 2)]

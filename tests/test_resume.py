@@ -15,13 +15,9 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from cli_run import QUICK_ABLATE, run_cli
+from cli_run import QUICK_ABLATE, run_cli, start_cli
 
 TIMING = ["solve_ms_mean", "solve_ms_p99"]
-
-
-def _start(*args) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "asnmpc.cli", *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
 
 
 def _signal_when(proc: subprocess.Popen, ready, signum: int, settle_s: float = 0.0, timeout_s: float = 600.0) -> float:
@@ -47,7 +43,7 @@ def _kill_when(proc: subprocess.Popen, ready) -> None:
 def test_a_killed_ablate_resumes_to_the_same_tables(quick_ablate, tmp_path):
     ref_folder = quick_ablate
     root = tmp_path / "b"
-    proc = _start(*QUICK_ABLATE, f"paths.runs_dir={root}")
+    proc = start_cli(*QUICK_ABLATE, f"paths.runs_dir={root}")
     _kill_when(proc, lambda: len(list(root.glob("ablate/*/jobs/*/summary.json"))) >= 2)
     (folder,) = (root / "ablate").iterdir()
     assert not (folder / "runs.csv").exists()
@@ -86,7 +82,7 @@ def test_a_killed_training_resumes_to_the_uninterrupted_policy(tmp_path):
     (ref_folder,) = (tmp_path / "a" / "train").iterdir()
 
     root = tmp_path / "b"
-    proc = _start("train", *tiny, f"paths.runs_dir={root}")
+    proc = start_cli("train", *tiny, f"paths.runs_dir={root}")
     state = lambda: next(iter(root.glob("train/*/checkpoints/state.json")), None)  # noqa: E731
     _kill_when(proc, lambda: state() is not None and json.loads(state().read_text())["num_timesteps"] >= 16)
     folder = state().parent.parent
@@ -118,7 +114,7 @@ def _stop_with_sigterm(args: list[str], ready, stderr_file, settle_s: float = 0.
     -<pgid>`` does) ``settle_s`` after ``ready()`` holds; (exit code, seconds from the signal to the exit).
     Asserts that no process of the group is left."""
     with open(stderr_file, "w") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "asnmpc.cli", *args], stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+        proc = start_cli(*args, stderr=err)
         t_signal = _signal_when(proc, ready, signal.SIGTERM, settle_s)
         rc = proc.wait(timeout=120)
         waited = time.monotonic() - t_signal

@@ -1,8 +1,6 @@
 """The RL environment and PPO training: checkers, actions, rewards, invariance, truncation, resume, layout."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -10,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from cli_run import run_cli
 
 from asnmpc.errors import UserError
 from asnmpc.experiments.config import compose_config
@@ -124,8 +123,7 @@ def test_observation_is_invariant_to_a_rigid_motion_of_the_map():
 
 
 def _train(tmp_path, *args):
-    cmd = [sys.executable, "-m", "asnmpc.cli", "train", "--n-envs", "1", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=tmp_path)
+    return run_cli("train", "--n-envs", "1", *args, cwd=tmp_path)
 
 
 TINY = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=16", "ppo.eval_episodes=2",
@@ -332,7 +330,7 @@ def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
     rows = [[0, 10.0, 1.5, 0, 2.0, 0.0, 1.7], [40000, 12.0, 1.3, 0, 1.0, 0.0, 1.4], [100000, 12.0, 1.2, 0, 1.0, 0.0, 1.3]]
     pd.DataFrame(rows, columns=["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops", "violated_intervals",
                                 "infeasible_intervals", "score"]).to_csv(tmp_path / "eval.csv", index=False)
-    r = subprocess.run([sys.executable, "-m", "asnmpc.cli", "agents", "status", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    r = run_cli("agents", "status", str(tmp_path), timeout=120)
     assert r.returncode == 0, r.stderr
     # The best, at 100,000 steps, lies in the last quarter of 120,000: the rule holds from 133,334 steps on.
     assert "not plateaued" in r.stdout and "step 100,000 of 120,000" in r.stdout and "--steps 133334" in r.stdout

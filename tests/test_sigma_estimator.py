@@ -4,12 +4,10 @@ plus Gaussian noise that steps to new sigmas), in the closed loop that feeds it 
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pandas as pd
 import pytest
+from cli_run import run_cli
 
 from asnmpc.sim.sigma_estimator import EstimatorSettings, InnovationEstimator
 from asnmpc.vehicle.model import NX, step_function
@@ -117,9 +115,8 @@ def test_the_snmpc_assumes_the_estimate(tmp_path):
 
 
 def test_bench_estimator_writes_its_tables(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "asnmpc.cli", "bench", "--estimator", "--seeds", "1", "--workers", "2", "sim.duration_s=12",
-                        "disturbance.period_s=6", "controller.mpc.N=12", "controller.mpc.n_u=8", "--out", str(tmp_path / "e.csv"),
-                        f"paths.runs_dir={tmp_path}"], capture_output=True, text=True, timeout=600)
+    r = run_cli("bench", "--estimator", "--seeds", "1", "--workers", "2", "sim.duration_s=12", "disturbance.period_s=6", "controller.mpc.N=12",
+                "controller.mpc.n_u=8", "--out", str(tmp_path / "e.csv"), f"paths.runs_dir={tmp_path}", timeout=600)
     assert r.returncode == 0, r.stderr
     table = pd.read_csv(tmp_path / "e.csv")
     assert list(zip(table.sim, table.state))[:6] == [("paper", k) for k in KEY_STATES]
