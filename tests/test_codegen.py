@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from asnmpc.control.settings import MpcSettings
 from asnmpc.control.solver.rti import StructuredRti
@@ -62,10 +63,43 @@ def test_interpreted_gives_the_same_controls(tmp_path):
         U = a.U
 
 
-def test_compiled_recursion_matches_numpy(tmp_path):
+def _structure_mask(rows):
+    """(8, 8) mask of the entries that ``chain_rows``' (copy, lo, hi) rows multiply; the copied diagonal too."""
+    mask = np.zeros((8, 8), dtype=bool)
+    for r, (copy, lo, hi) in enumerate(rows):
+        mask[r, lo:hi] = True
+        mask[r, r] |= bool(copy)
+    return mask
+
+
+def test_chain_rows_hold_every_nonzero_of_the_step_jacobian():
+    """Outside the (copy, lo, hi) rows the RK4 step's A is exactly zero, and a copied diagonal is exactly one,
+    at random states and inputs; the structure is the EDGAR model's (positions and heading drive the
+    positions only, the steering angle and the acceleration themselves only)."""
+    from asnmpc.control.solver.trajectory import chain_rows, step_with_jacobians
+
+    vp = VehicleParams()
+    rows = chain_rows(vp, 0.08)
+    mask = _structure_mask(rows)
+    step = step_with_jacobians(vp, 0.08)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x = np.array([*rng.normal(size=3) * 50, rng.uniform(5, 40), rng.normal() * 0.5, rng.normal() * 0.3, rng.normal() * 0.1, rng.normal() * 2])
+        A = np.asarray(step(x, rng.normal(size=2))[1])
+        assert not A[~mask].any()
+        for r, (copy, _, _) in enumerate(rows):
+            if copy:
+                assert A[r, r] == 1.0
+    assert mask.sum() == 37 and [tuple(r) for r in rows[6:]] == [(1, 0, 0), (1, 0, 0)]
+
+
+@pytest.mark.parametrize("structure", ["dense", "model"])
+def test_compiled_recursion_matches_numpy(tmp_path, structure):
     """condense.c against its numpy fallback on random step Jacobians and weights, for every kind of UPH
-    (none, one node, inside the horizon, the whole horizon), columns past each node's controls zero."""
+    (none, one node, inside the horizon, the whole horizon), columns past each node's controls zero; with
+    dense Jacobians (rows that skip nothing) and with the model's structure (its zeros skipped)."""
     from asnmpc.control.solver.condense import Condenser
+    from asnmpc.control.solver.trajectory import chain_rows
 
     N, n_s = 12, 10
     rng = np.random.default_rng(0)
@@ -73,8 +107,18 @@ def test_compiled_recursion_matches_numpy(tmp_path):
                                                ("W", 8 * n_s * N), ("dhz", 8 * N), ("vcoef", 2 * N), ("sqrt_mu", N))}
     data["As"] *= 0.3  # keep the chained products of order one
     data["Az"] *= 0.3
+    rows = np.tile([0, 0, 8], (8, 1)) if structure == "dense" else chain_rows(VehicleParams(), 0.08)
+    if structure == "model":  # column-major 8 x 8 blocks: the model's zeros and ones
+        mask = _structure_mask(rows)
+        for key in ("As", "Az"):
+            blocks = data[key].reshape(-1, 8, 8).transpose(0, 2, 1)
+            blocks[:, ~mask] = 0.0
+            for r, (copy, _, _) in enumerate(rows):
+                if copy:
+                    blocks[:, r, r] = 1.0
+            data[key] = np.ascontiguousarray(blocks.transpose(0, 2, 1)).ravel()
     a0, sqrt_wy = rng.normal(size=n_s), rng.uniform(0.1, 1.0, size=(N, 4))
-    args = (data["As"], data["Bs"], data["Az"], data["Bz"], data["W"], data["dhz"], data["vcoef"], data["sqrt_mu"])
+    args = (data["As"], data["Bs"], data["Az"], data["Bz"], data["W"], data["dhz"], data["vcoef"], data["sqrt_mu"], rows)
     c = Condenser(N, n_s, a0, sqrt_wy, *args, tmp_path, ["-O3"])
     p = Condenser(N, n_s, a0, sqrt_wy, *args, tmp_path, ["-O3"], enabled=False)
     assert (c.mode, p.mode) == ("compiled", "interpreted")

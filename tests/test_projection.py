@@ -49,6 +49,21 @@ def test_local_search_follows_across_the_lap_wrap(circle):
     assert np.all(np.diff(unwrapped) > 0.9)
 
 
+def test_local_search_finds_what_a_search_of_the_whole_lap_finds(oval):
+    """Along two laps with lateral offsets up to 3 m, the search around the last foot point (a slice of the
+    line, or indices wrapped over the start line) gives the foot point of a search over every segment."""
+    local, whole = Projector(oval), Projector(oval)
+    nx, ny = oval.normals()
+    rng = np.random.default_rng(2)
+    for s in np.arange(0.0, 2 * oval.length, 0.7):
+        i = int(np.searchsorted(oval.s, s % oval.length, side="right")) - 1
+        off = rng.uniform(-3, 3)
+        px, py = float(oval.at("x", s)) + off * nx[i], float(oval.at("y", s)) + off * ny[i]
+        whole.reset()
+        a, b = local.project(px, py), whole.project(px, py)
+        assert (a.s, a.e_lat, a.index) == (b.s, b.e_lat, b.index)
+
+
 def test_window_is_spaced_in_time_and_yaw_continuous(circle):
     planner = Planner(circle, n_points=39, dt=0.08)
     w = planner.window(0.0, 0.0, 4 * np.pi + 0.01)  # the vehicle's yaw after two laps

@@ -171,3 +171,28 @@ def test_unknown_track_lists_known(lib, ggv):
 def test_missing_import_file(lib, ggv, tmp_path):
     with pytest.raises(UserError, match="not found"):
         lib.import_file(tmp_path / "none.json", "x", ggv)
+
+
+@pytest.mark.parametrize("name", ["oval", "modena"])
+def test_fields_at_is_np_interp_over_the_closed_lap(lib, ggv, name):
+    """Several fields at once give, bit for bit, numpy's interpolation of each over the closed lap at random arc
+    lengths over several laps (the yaw gaining its turn per lap), at the points, at multiples of the lap length
+    and just below them; a scalar gives one value per field and an array its own shape."""
+    track = lib.load(name, ggv)
+    L = track.length
+    rng = np.random.default_rng(1)
+    s = np.concatenate([rng.uniform(-3 * L, 5 * L, 5000), track.s, track.s + 2 * L, L * np.arange(-2, 4), np.nextafter(L, 0) * np.arange(1, 4)])
+    names = ("x", "y", "yaw", "v_ref", "w_left", "w_right", "kappa", "a_ref")
+
+    def interp(field, q):
+        values, turn = getattr(track, field), track.yaw_per_lap if field == "yaw" else 0.0
+        laps = np.floor(q / L)
+        return np.interp(q - laps * L, np.append(track.s, L), np.append(values, values[0] + turn)) + laps * turn
+
+    got = track.fields_at(names, s)
+    for i, field in enumerate(names):
+        assert np.array_equal(got[i], interp(field, s)), field
+        assert np.array_equal(track.at(field, s), got[i])
+    assert track.fields_at(names, 12.5).shape == (len(names),)
+    assert [float(v) for v in track.fields_at(("x", "yaw"), 12.5)] == [float(interp("x", 12.5)), float(interp("yaw", 12.5))]
+    assert track.fields_at(("x", "yaw"), s[:10].reshape(2, 5)).shape == (2, 2, 5)

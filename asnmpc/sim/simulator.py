@@ -226,7 +226,6 @@ class ClosedLoop:
                 self.sigma_estimator.predict(*self.actuation.apply(self.x_meas, u, x_est))  # the plant's step as measured
             # Log the state at t with the input applied from t.
             proj = self._proj
-            v_ref_true = float(track.at("v_ref", proj.s))
             cols = self._cols
             cols["t"][k] = t
             self._states[0, k], self._states[1, k], self._states[2, k] = x, self.x_meas, x_est
@@ -235,9 +234,6 @@ class ClosedLoop:
             cols["ref_x"][k], cols["ref_y"][k], cols["ref_yaw"][k], cols["ref_v"][k] = ref.x[0], ref.y[0], ref.yaw[0], ref.v[0]
             cols["s"][k] = proj.s
             cols["e_lat"][k] = proj.e_lat
-            v_true = float(np.hypot(x[3], x[4]))
-            cols["e_v"][k] = v_true - v_ref_true
-            cols["h"][k] = float(self.ggv.h(x_plant[7], x[3] * x[5], v_true))
             cols["solve_ms"][k] = info.solve_ms
             self._status[k] = info.status
             extra = self._extra
@@ -259,8 +255,7 @@ class ClosedLoop:
                 if cfg.stop_at_lap:
                     self.stop_reason = "lap"
                     break
-            w_l = float(track.at("w_left", proj.s))
-            w_r = float(track.at("w_right", proj.s))
+            w_l, w_r = track.fields_at(("w_left", "w_right"), proj.s)
             if proj.e_lat > w_l + cfg.off_track_margin_m or proj.e_lat < -(w_r + cfg.off_track_margin_m):
                 self.stop_reason = "off_track"
                 break
@@ -275,7 +270,16 @@ class ClosedLoop:
                 self.stop_reason = "duration"
                 break
             self._measure()
+        self._log_speed_and_h(done_before, self.k)
         return self.k - done_before
+
+    def _log_speed_and_h(self, start: int, stop: int) -> None:
+        """The speed error e_v (m/s) against v_ref at the truth's projection and the true h of steps
+        ``start:stop``, from their logged states, at once."""
+        x, cols = self._states[0, start:stop], self._cols
+        v_true = np.hypot(x[:, 3], x[:, 4])
+        cols["e_v"][start:stop] = v_true - self.track.at("v_ref", cols["s"][start:stop])
+        cols["h"][start:stop] = self.ggv.h(cols["a_applied"][start:stop], x[:, 3] * x[:, 5], v_true)
 
     def log(self, start: int = 0, stop: int | None = None) -> pd.DataFrame:
         """The logged steps ``start:stop`` as a DataFrame."""

@@ -40,10 +40,9 @@ class Projector:
 
     def project(self, px: float, py: float) -> Projection:
         t = self.track
-        if self._last is None:
-            idx = np.arange(self._n)
-        else:
-            idx = np.arange(self._last - self._back, self._last + self._ahead + 1) % self._n
+        lo, hi = (0, self._n) if self._last is None else (self._last - self._back, self._last + self._ahead + 1)
+        # The searched points: a slice (a view) unless the search window runs over the start line.
+        idx = slice(lo, hi) if 0 <= lo and hi <= self._n else np.arange(lo, hi) % self._n
         # Segment i runs from point i to point i+1; clamp the foot parameter to [0, 1].
         dxp = px - t.x[idx]
         dyp = py - t.y[idx]
@@ -52,7 +51,7 @@ class Projector:
         ex = dxp - lam * tx
         ey = dyp - lam * ty
         k = int(np.argmin(ex * ex + ey * ey))
-        i = int(idx[k])
+        i = lo + k if isinstance(idx, slice) else int(idx[k])
         self._last = i
         side = np.sign(tx[k] * dyp[k] - ty[k] * dxp[k])
         e_lat = side * np.sqrt(ex[k] ** 2 + ey[k] ** 2)

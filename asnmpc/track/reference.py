@@ -23,12 +23,15 @@ class ReferenceWindow:
     dt: float
 
 
-def window_at(track: Track, s: np.ndarray, v: np.ndarray, psi: float, dt: float) -> ReferenceWindow:
-    """The race line at arc lengths ``s`` (m) with speeds ``v`` (m/s); the yaw is shifted by 2 pi k to
-    within pi of ``psi``."""
-    yaw = track.at("yaw", s)
+def window_at(track: Track, s: np.ndarray, psi: float, dt: float, v: np.ndarray | None = None) -> ReferenceWindow:
+    """The race line at arc lengths ``s`` (m) with speeds ``v`` (m/s; None: the line's v_ref); the yaw is
+    shifted by 2 pi k to within pi of ``psi``."""
+    if v is None:
+        x, y, yaw, v = track.fields_at(("x", "y", "yaw", "v_ref"), s)
+    else:
+        x, y, yaw = track.fields_at(("x", "y", "yaw"), s)
     yaw += 2 * np.pi * np.round((psi - yaw[0]) / (2 * np.pi))
-    return ReferenceWindow(x=track.at("x", s), y=track.at("y", s), yaw=yaw, v=v, s=s, dt=dt)
+    return ReferenceWindow(x=x, y=y, yaw=yaw, v=v, s=s, dt=dt)
 
 
 class ArcLengthPlanner:
@@ -72,7 +75,7 @@ class ArcLengthPlanner:
         i_end = int(np.searchsorted(self._t_ext, t0 + self.horizon_s, side="right"))
         s_start, s_end = self._s_ext[i0], self._s_ext[i_end]
         s = s_start + (s_end - s_start) * self._frac
-        return window_at(t, s, t.at("v_ref", s), psi, self.dt)
+        return window_at(t, s, psi, self.dt)
 
 
 class Planner:
@@ -116,10 +119,9 @@ class Planner:
             tau = np.interp(s0, self._s_pts, self._t_pts) + self._offsets
             laps = np.floor(tau / T)
             s = np.interp(tau - laps * T, self._t_pts, self._s_pts) + laps * t.length
-            v_ref = t.at("v_ref", s)
-        else:
-            s, v_ref = self._retimed(s0, v)
-        return window_at(t, s, v_ref, psi, self.dt)
+            return window_at(t, s, psi, self.dt)
+        s, v_ref = self._retimed(s0, v)
+        return window_at(t, s, psi, self.dt, v_ref)
 
     def _retimed(self, s0: float, v0: float) -> tuple[np.ndarray, np.ndarray]:
         """Arc lengths (m) and speeds (m/s) of the window under v(s) = min(v_ref(s), v_acc(s)).

@@ -63,16 +63,41 @@ class Track:
         """Linear interpolation of the per-point field ``name`` (``x``, ``yaw``, ``v_ref``, ...) at arc lengths
         ``s_query`` (m, any real: it wraps per lap). The unwrapped ``yaw`` gains ``yaw_per_lap`` per lap, so
         it stays continuous across the start line."""
-        closed = self._closed.get(name)
-        if closed is None:
-            values = getattr(self, name)
-            offset = self.yaw_per_lap if name == "yaw" else 0.0
-            closed = self._closed[name] = (np.append(self.s, self.length), np.append(values, values[0] + offset), offset)
-        xp, fp, offset = closed
-        L = self.length
-        laps = np.floor(np.asarray(s_query, dtype=float) / L)
-        out = np.interp(s_query - laps * L, xp, fp)
-        return out + laps * offset if offset else out
+        return self.fields_at((name,), s_query)[0]
+
+    def fields_at(self, names: tuple[str, ...], s_query: np.ndarray | float) -> np.ndarray:
+        """``at`` of several fields at once, (len(names), *shape of s_query): the segment of each arc length
+        is searched once for all of them. The values are ``np.interp``'s: slope (f_j+1 - f_j) / (s_j+1 - s_j)
+        times (s - s_j), plus f_j."""
+        table = self._closed.get(names)
+        if table is None:
+            table = self._closed[names] = self._table(names)
+        xp, rows, offset = table
+        L, k = self.length, len(names)
+        shape = np.shape(s_query)
+        q = np.asarray(s_query, dtype=float).reshape(-1)
+        laps = np.floor(q / L)
+        s = q - laps * L
+        np.maximum(s, 0.0, out=s)  # within the lap also where the division rounded
+        np.minimum(s, L, out=s)
+        j = xp.searchsorted(s, "right")
+        j -= 1
+        at_j = rows.take(j, axis=1)  # slopes, then values
+        out = at_j[:k] * (s - xp.take(j)) + at_j[k:]
+        if offset is not None:
+            out += offset[:, None] * laps
+        return out.reshape(k, *shape)
+
+    def _table(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The fields ``names`` over the closed lap, one point past its end (s = L, then the first segment again),
+        so that s = L finds a segment: (s (n+2), their slopes and values stacked (2k, n+2), per-lap offsets (k) or None)."""
+        offset = np.array([self.yaw_per_lap if name == "yaw" else 0.0 for name in names])
+        values = np.array([getattr(self, name) for name in names], dtype=float)
+        fp = np.concatenate([values, values[:, :2] + offset[:, None]], axis=1)
+        xp = np.concatenate([self.s, [self.length, self.length + self.ds[0]]])
+        slope = np.zeros_like(fp)
+        slope[:, :-1] = (fp[:, 1:] - fp[:, :-1]) / (xp[1:] - xp[:-1])
+        return xp, np.concatenate([slope, fp]), offset if offset.any() else None
 
     @property
     def length(self) -> float:

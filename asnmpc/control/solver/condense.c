@@ -7,12 +7,15 @@
 #define NX 8
 #define NU 2
 
-/* out[r][0:c] = sum_a A[r, a] in[a][0:c] for an 8 x 8 column-major A; rows of in/out are `stride` apart. */
-static void chain(const double *restrict A, const double *restrict in, double *restrict out, int c, int stride) {
+/* out[r][0:c] = copy_r in[r][0:c] + sum_{lo_r <= a < hi_r} A[r, a] in[a][0:c] for an 8 x 8 column-major A whose
+ * structure `rows` gives (copy, lo, hi) per row (``trajectory.chain_rows``); rows of in/out are `stride` apart. */
+static void chain(const double *restrict A, const int *restrict rows, const double *restrict in, double *restrict out, int c, int stride) {
     for (int r = 0; r < NX; ++r) {
         double *restrict o = out + r * stride;
-        memset(o, 0, sizeof(double) * c);
-        for (int a = 0; a < NX; ++a) {
+        const int copy = rows[3 * r], lo = rows[3 * r + 1], hi = rows[3 * r + 2];
+        if (copy) memcpy(o, in + r * stride, sizeof(double) * c);
+        else memset(o, 0, sizeof(double) * c);
+        for (int a = lo; a < hi; ++a) {
             const double w = A[a * NX + r];
             const double *restrict x = in + a * stride;
             for (int col = 0; col < c; ++col) o[col] += w * x[col];
@@ -41,6 +44,7 @@ static void weigh(const double *restrict w, const double *restrict M, double *re
 
 void asnmpc_condense(int N, int ns, int nu, const double *As, const double *Bs, const double *Az, const double *Bz,
                      const double *a0, const double *W, const double *dhz, const double *vcoef, const double *sqrt_wy, const double *sqrt_mu,
+                     const int *rows,
                      double *S, double *dZ, double *dg, double *J) {
     const int nv = NU * N, block = NX * nv;
     double *cur = S, *nxt = S + ns * block;
@@ -50,7 +54,7 @@ void asnmpc_condense(int N, int ns, int nu, const double *As, const double *Bs, 
         double *g_row = dg + k * nv;
         if (k < nu) {
             for (int i = 0; i < ns; ++i) {
-                chain(As + (k * ns + i) * NX * NX, cur + i * block, nxt + i * block, c, nv);
+                chain(As + (k * ns + i) * NX * NX, rows, cur + i * block, nxt + i * block, c, nv);
                 place(Bs + (k * ns + i) * NX * NU, nxt + i * block, c, nv);
             }
             for (int r = 0; r < NX; ++r) {
@@ -71,7 +75,7 @@ void asnmpc_condense(int N, int ns, int nu, const double *As, const double *Bs, 
             cur = nxt;
             nxt = t;
         } else {
-            chain(Az + k * NX * NX, dZ + k * block, z_next, c, nv);
+            chain(Az + k * NX * NX, rows, dZ + k * block, z_next, c, nv);
             place(Bz + k * NX * NU, z_next, c, nv);
             weigh(dhz + k * NX, z_next, g_row, c + NU, nv, 0);
         }

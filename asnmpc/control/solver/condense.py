@@ -6,7 +6,10 @@ that, with dE[x_k]/dU = sum_i A_0i S_ik inside the UPH. The same pass forms the 
 robustified constraint (row j: sum_i W_ji S_ji inside the UPH, dh/dx(E[x_j]) dZ_j outside) and the
 weighted Gauss-Newton rows of x, y, psi and v, with a fifth row per node, sqrt(mu_j) d psi_j / dU, so
 that J'J holds the heading-curvature term as well (see ``condensed``). casadi's generated matrix products, measured on the same
-recursion, took 2.5 times numpy's time (their sparse loops do not vectorise); this C does.
+recursion, took 2.5 times numpy's time (their sparse loops do not vectorise); this C does. It skips the
+step Jacobians' structural zeros (``trajectory.chain_rows``; 27 of the 64 entries of the EDGAR model's: the
+positions and the heading drive only the positions, the steering angle and the acceleration only themselves),
+with the dense product's sums otherwise, term for term: 0.75-0.82 of the dense recursion's time at n_u 25-38.
 
 Layouts (the generated linearisation's outputs, column-major): As (8, 8 n_s N) and Bs (8, 2 n_s N), node
 by node and sample by sample; Az (8, 8 N), Bz (8, 2 N); W (8 n_s, N); dhz (8, N); vcoef (2, N).
@@ -33,12 +36,14 @@ class Condenser:
 
     def __init__(self, N: int, n_s: int, a0: np.ndarray | None, sqrt_wy: np.ndarray, As: np.ndarray | None, Bs: np.ndarray | None,
                  Az: np.ndarray, Bz: np.ndarray, W: np.ndarray, dhz: np.ndarray, vcoef: np.ndarray, sqrt_mu: np.ndarray,
-                 cache_dir: Path, flags: list[str], enabled: bool = True) -> None:
+                 rows: np.ndarray, cache_dir: Path, flags: list[str], enabled: bool = True) -> None:
+        """``rows``: the step Jacobians' structure (``trajectory.chain_rows``), which the C recursion skips the zeros of."""
         self.N, self.n_s, nv = N, n_s, NU * N
         self.a0 = np.ascontiguousarray(a0 if a0 is not None else np.zeros(0), dtype=float)
         self.sqrt_wy = np.ascontiguousarray(sqrt_wy, dtype=float)
         empty = np.zeros(0)
         self._in = [As if As is not None else empty, Bs if Bs is not None else empty, Az, Bz, self.a0, W, dhz, vcoef, self.sqrt_wy, sqrt_mu]
+        self.rows = np.ascontiguousarray(rows, dtype=np.int32)
         self.dZ = np.zeros((N + 1, NX, nv))
         self.dg = np.zeros((N, nv))
         self.J = np.zeros((N, 5, nv))
@@ -48,7 +53,7 @@ class Condenser:
             self._fn = ctypes.CDLL(str(lib)).asnmpc_condense
             self._fn.restype = None
             self._S = np.zeros((2, max(n_s, 1), NX, nv))  # the C recursion's work: two nodes of every sample
-            self._ptrs = [ctypes.c_void_p(a.ctypes.data) for a in (*self._in, self._S, self.dZ, self.dg, self.J)]
+            self._ptrs = [ctypes.c_void_p(a.ctypes.data) for a in (*self._in, self.rows, self._S, self.dZ, self.dg, self.J)]
             return
         # The fallback's numpy views of the inputs, and every node's sample sensitivities.
         self._Az = Az.reshape(N, NX, NX).transpose(0, 2, 1)

@@ -26,6 +26,7 @@ from asnmpc.control.solver.codegen import compiled
 from asnmpc.control.solver.condense import Condenser
 from asnmpc.control.solver.condensed import input_weights, linearization_function, merit_function, sqrt_output_weights
 from asnmpc.control.solver.qp import SoftQp
+from asnmpc.control.solver.trajectory import chain_rows
 from asnmpc.fastcall import FastCall
 from asnmpc.vehicle.model import NU, NX
 from asnmpc.vehicle.params import VehicleParams
@@ -86,7 +87,8 @@ class StructuredRti:
         val = dict(zip(Fv.name_out(), self._fv.res))
         self._val = (val["merit"], val["g"], val["var_h"], val["Z"].reshape(N + 1, NX), val["Xs"].reshape(N + 1, n_s, NX))
         self.condense = Condenser(N, n_s, self.pce.A[0] if stochastic else None, sqrt_output_weights(s), out.get("As"), out.get("Bs"),
-                                  out["Az"], out["Bz"], out["W"], out["dhz"], out["vcoef"], out["sqrt_mu"], cache_dir, s.cflags, s.compile)
+                                  out["Az"], out["Bz"], out["W"], out["dhz"], out["vcoef"], out["sqrt_mu"], chain_rows(vehicle, s.Ts),
+                                  cache_dir, s.cflags, s.compile)
         self.build["load_s"] = time.perf_counter() - t0
         self.build["condense"] = self.condense.mode
         nv = NU * N

@@ -32,6 +32,25 @@ def step_with_jacobians(p: VehicleParams, Ts: float, name: str = "step_jac") -> 
     return ca.Function(name, [x, u], [xn, ca.jacobian(xn, x), ca.jacobian(xn, u)], _CSE)
 
 
+def chain_rows(p: VehicleParams, Ts: float) -> np.ndarray:
+    """How row r of a step Jacobian A = d x_next / dx acts on a sensitivity, from its structure: (NX, 3) int32
+    rows (copy, lo, hi) with (A S)[r] = copy * S[r] + sum_{lo <= a < hi} A[r, a] S[a].
+
+    ``copy`` is 1 where A[r, r] is the constant 1 and no nonzero precedes it in the row (then [lo, hi) spans the
+    nonzeros after it); else [lo, hi) spans the row's nonzeros. Only structural zeros fall outside: the sum
+    has the dense product's terms in the same order, less its exact zeros.
+    """
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+    A = ca.jacobian(rk4_step(x, u, p, Ts), x)
+    rows = np.zeros((NX, 3), dtype=np.int32)
+    for r in range(NX):
+        nz = [a for a in range(NX) if A.sparsity().has_nz(r, a)]
+        copy = bool(nz) and nz[0] == r and A[r, r].is_one()
+        rest = nz[1:] if copy else nz
+        rows[r] = (int(copy), rest[0], rest[-1] + 1) if rest else (int(copy), 0, 0)
+    return rows
+
+
 def step_only(p: VehicleParams, Ts: float, name: str = "step_val") -> ca.Function:
     """(x, u) -> (x_next, 0, 0): the same RK4 step without Jacobians, for value-only rollouts."""
     x = ca.SX.sym("x", NX)
