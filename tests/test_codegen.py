@@ -131,3 +131,20 @@ def test_compiled_recursion_matches_numpy(tmp_path, structure):
         for k in range(N + 1):
             assert not c.dZ[k, :, 2 * k :].any()
         assert np.abs(c.dZ).max() > 0.1
+
+
+def test_native_code_is_cached_per_cpu(monkeypatch):
+    """A library built with -march=native is keyed by the CPU's model and flags: another CPU (one flag more)
+    builds its own; portable flags give one key on every CPU."""
+    import casadi as ca
+
+    import asnmpc.control.solver.codegen as codegen
+
+    x = ca.SX.sym("x")
+    f = ca.Function("f", [x], [x * x])
+    keys = {}
+    for cpu in ("EPYC x86_64 fpu sse2 avx2 fma", "EPYC x86_64 fpu sse2 avx2 fma avx512f"):
+        monkeypatch.setattr(codegen, "cpu_identity", lambda cpu=cpu: cpu)
+        keys[cpu] = (codegen.cache_key(f, ["-O3", "-march=native"]), codegen.cache_key(f, ["-O3"]))
+    (native_a, plain_a), (native_b, plain_b) = keys.values()
+    assert native_a != native_b and plain_a == plain_b and native_a != plain_a

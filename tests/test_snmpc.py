@@ -239,3 +239,32 @@ def test_rti_stays_close_to_the_converged_solution_in_closed_loop(vehicle, setti
     assert len(gaps) >= 10
     assert np.max(gaps[:, 0]) < 0.1  # jerk, m/s^3
     assert np.max(gaps[:, 1]) < 0.005  # steering rate, rad/s
+
+
+def test_divergence_test_is_the_sideslip_angle_without_an_arctangent():
+    """On random samples, |v_lat| > tan(beta_max) v_lon with v_lon >= v_lon_min says what |atan2(v_lat, v_lon)| >
+    beta_max says (away from rounding at the limit); a NaN speed counts as diverged."""
+    from asnmpc.control.solver.rti import samples_diverged
+
+    rng = np.random.default_rng(5)
+    beta_max, v_min = 0.6, 1.0
+    outcomes = []
+    for _ in range(2000):
+        Xs = rng.normal(size=(rng.integers(1, 5), 10, 8))
+        Xs[..., 3] = rng.uniform(0.999, 30.0, Xs.shape[:2])
+        width = rng.uniform(0.58, 0.7)
+        Xs[..., 4] = np.tan(rng.uniform(-width, width, Xs.shape[:2])) * Xs[..., 3]
+        beta = np.abs(np.arctan2(Xs[..., 4], Xs[..., 3]))
+        if np.min(np.abs(beta - beta_max)) < 1e-9:
+            continue
+        expected = bool(np.any(beta > beta_max) or np.any(Xs[..., 3] < v_min))
+        assert samples_diverged(Xs, v_min, np.tan(beta_max)) == expected
+        outcomes.append(expected)
+    assert 0.2 < np.mean(outcomes) < 0.8
+    calm = np.zeros((2, 10, 8))
+    calm[..., 3] = 20.0
+    assert not samples_diverged(calm, v_min, np.tan(beta_max))
+    for state in (3, 4):
+        bad = calm.copy()
+        bad[1, 4, state] = np.nan
+        assert samples_diverged(bad, v_min, np.tan(beta_max))

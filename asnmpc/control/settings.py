@@ -46,5 +46,7 @@ class MpcSettings:
     compile: bool = True
     # -funsafe-math-optimizations spelt out: the same code, without linking crtfastmath.o, which would
     # switch the whole process to flush-to-zero. Measured at n_u 25: the linearisation 0.41 -> 0.31 ms.
-    cflags: list[str] = field(default_factory=lambda: ["-O3", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math",
-                                                       "-fno-signed-zeros", "-freciprocal-math"])
+    # -march=native: this CPU's instruction set (FMA, AVX2 here: the linearisation 0.93, the recursion 0.85 of
+    # their time without); the cache keys the library by the CPU's model and flags, so another CPU builds its own.
+    cflags: list[str] = field(default_factory=lambda: ["-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math",
+                                                       "-fassociative-math", "-fno-signed-zeros", "-freciprocal-math"])

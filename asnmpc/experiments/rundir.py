@@ -21,6 +21,7 @@ from collections.abc import Iterator
 import yaml
 
 from asnmpc.atomic import write_text_atomic
+from asnmpc.host import cpu_model
 from asnmpc.paths import REPO_ROOT
 
 PACKAGES = ("asnmpc", "casadi", "numpy", "scipy", "daqp", "pandas", "torch", "stable-baselines3", "gymnasium", "hydra-core")
@@ -34,16 +35,6 @@ def _git(*args: str) -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() if out.returncode == 0 else None
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def collect_meta(seeds: dict[str, int | list[int]], command: list[str]) -> dict:
@@ -63,7 +54,7 @@ def collect_meta(seeds: dict[str, int | list[int]], command: list[str]) -> dict:
         "python": sys.version.split()[0],
         "versions": versions,
         "seeds": seeds,
-        "cpu": _cpu_model(),
+        "cpu": cpu_model(),
         "platform": platform.platform(),
         "command": command,
     }

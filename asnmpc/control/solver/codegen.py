@@ -12,7 +12,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
-import platform
 import shutil
 import subprocess
 import tempfile
@@ -20,6 +19,8 @@ import time
 from pathlib import Path
 
 import casadi as ca
+
+from asnmpc.host import cpu_identity
 
 log = logging.getLogger(__name__)
 _WARNED: set[str] = set()
@@ -30,8 +31,8 @@ def cache_key(f: ca.Function, flags: list[str]) -> str:
     h.update(f.serialize().encode())
     h.update(" ".join(flags).encode())
     h.update(ca.__version__.encode())
-    if any("native" in x for x in flags):
-        h.update(platform.processor().encode() + platform.machine().encode())
+    if any("native" in x for x in flags):  # code for this CPU's instruction set: another CPU builds its own
+        h.update(cpu_identity().encode())
     return h.hexdigest()[:16]
 
 

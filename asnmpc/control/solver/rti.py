@@ -32,6 +32,14 @@ from asnmpc.vehicle.model import NU, NX
 from asnmpc.vehicle.params import VehicleParams
 
 
+def samples_diverged(Xs: np.ndarray, v_lon_min: float, tan_sideslip_max: float) -> bool:
+    """Whether a sample of ``Xs`` (..., 8) left the physical range: v_lon below ``v_lon_min`` (m/s, > 0), or
+    a sideslip |atan2(v_lat, v_lon)| above the limit, i.e. |v_lat| > tan(limit) v_lon (no arctangent: v_lon > 0
+    there). A NaN speed fails both comparisons, so it counts as diverged."""
+    v_lon, v_lat = Xs[..., 3], Xs[..., 4]
+    return not ((v_lon >= v_lon_min).all() and (np.abs(v_lat) <= tan_sideslip_max * v_lon).all())
+
+
 @dataclass
 class RtiResult:
     """One RTI step: the new plan ``U`` (2, N) and what the call reports.
@@ -96,6 +104,7 @@ class StructuredRti:
         self._u_lb = np.tile([vehicle.jerk_min, -vehicle.omega_max], N)
         self._u_ub = np.tile([vehicle.jerk_max, vehicle.omega_max], N)
         self._diag = np.arange(nv)
+        self._tan_sideslip = float(np.tan(s.sideslip_max_rad))
         self._H = np.zeros((nv, nv))
         self._f = np.zeros(nv)
         self.qp = SoftQp(nv, N, N, s.slack_l1, s.slack_l2, s.qp_iter_limit, s.qp_time_limit_s)
@@ -193,10 +202,8 @@ class StructuredRti:
             return self._fail(U, "nan", merit0, t0, t_lin, t_build, t_qp, exitflag, iters)
         slack = np.maximum(g_try - 1.0, 0.0)
         diverged = False
-        if n_u > 0:
-            Xs = Xs_try[: n_u + 1]
-            beta = np.abs(np.arctan2(Xs[..., 4], Xs[..., 3]))
-            diverged = bool(np.any(beta > s.sideslip_max_rad) or np.any(Xs[..., 3] < s.v_lon_min_mps) or not np.isfinite(Xs).all())
+        if n_u > 0:  # (the rest of a non-finite sample made Z non-finite above)
+            diverged = samples_diverged(Xs_try[: n_u + 1], s.v_lon_min_mps, self._tan_sideslip)
         far = slack[s.infeasible_from_node - 1 :]
         status = "infeasible" if diverged or (far.size and far.max() > s.infeasible_slack_tol) else "ok"
         return RtiResult(
