@@ -96,8 +96,9 @@ def test_chain_rows_hold_every_nonzero_of_the_step_jacobian():
 @pytest.mark.parametrize("structure", ["dense", "model"])
 def test_compiled_recursion_matches_numpy(tmp_path, structure):
     """condense.c against its numpy fallback on random step Jacobians and weights, for every kind of UPH
-    (none, one node, inside the horizon, the whole horizon), columns past each node's controls zero; with
-    dense Jacobians (rows that skip nothing) and with the model's structure (its zeros skipped)."""
+    (none, one node, inside the horizon, the whole horizon), columns past each node's controls zero, and the
+    Gauss-Newton Hessian J'J + diag(w_u) (symmetric); with dense Jacobians (rows that skip nothing) and with the
+    model's structure (its zeros skipped)."""
     from asnmpc.control.solver.condense import Condenser
     from asnmpc.control.solver.trajectory import chain_rows
 
@@ -118,19 +119,21 @@ def test_compiled_recursion_matches_numpy(tmp_path, structure):
                     blocks[:, r, r] = 1.0
             data[key] = np.ascontiguousarray(blocks.transpose(0, 2, 1)).ravel()
     a0, sqrt_wy = rng.normal(size=n_s), rng.uniform(0.1, 1.0, size=(N, 4))
-    args = (data["As"], data["Bs"], data["Az"], data["Bz"], data["W"], data["dhz"], data["vcoef"], data["sqrt_mu"], rows)
+    wu = rng.uniform(0.1, 1.0, size=2 * N)
+    args = (data["As"], data["Bs"], data["Az"], data["Bz"], data["W"], data["dhz"], data["vcoef"], data["sqrt_mu"], rows, wu)
     c = Condenser(N, n_s, a0, sqrt_wy, *args, tmp_path, ["-O3"])
     p = Condenser(N, n_s, a0, sqrt_wy, *args, tmp_path, ["-O3"], enabled=False)
     assert (c.mode, p.mode) == ("compiled", "interpreted")
     for n_u in (0, 1, 5, N):
         c(n_u)
         p(n_u)
-        for name in ("dZ", "dg", "J"):
+        for name in ("dZ", "dg", "J", "H"):
             a, b = getattr(c, name), getattr(p, name)
             assert np.allclose(a, b, rtol=1e-12, atol=1e-12), (n_u, name)
         for k in range(N + 1):
             assert not c.dZ[k, :, 2 * k :].any()
         assert np.abs(c.dZ).max() > 0.1
+        assert np.array_equal(c.H, c.H.T)
 
 
 def test_native_code_is_cached_per_cpu(monkeypatch):

@@ -1,5 +1,5 @@
 /* The block recursion of the condensed (S)NMPC: sensitivities of the samples and of the expected state
- * to the stacked controls, the gradient of the robustified constraint and the Gauss-Newton Jacobian.
+ * to the stacked controls, the gradient of the robustified constraint, the Gauss-Newton Jacobian and Hessian.
  * See condense.py for the layout of every array; the inner loops run over contiguous columns. */
 
 #include <string.h>
@@ -44,8 +44,8 @@ static void weigh(const double *restrict w, const double *restrict M, double *re
 
 void asnmpc_condense(int N, int ns, int nu, const double *As, const double *Bs, const double *Az, const double *Bz,
                      const double *a0, const double *W, const double *dhz, const double *vcoef, const double *sqrt_wy, const double *sqrt_mu,
-                     const int *rows,
-                     double *S, double *dZ, double *dg, double *J) {
+                     const int *rows, const double *wu,
+                     double *S, double *dZ, double *dg, double *J, double *H) {
     const int nv = NU * N, block = NX * nv;
     double *cur = S, *nxt = S + ns * block;
     for (int k = 0; k < N; ++k) {
@@ -94,5 +94,21 @@ void asnmpc_condense(int N, int ns, int nu, const double *As, const double *Bs, 
             double *Jm = J + (j - 1) * 5 * nv + 4 * nv;
             for (int col = 0; col < c + NU; ++col) Jm[col] = m * x2[col];
         }
+    }
+    /* The Gauss-Newton Hessian H = J'J + diag(wu): node k's five rows of J are zero past column 2k+2, so its
+     * rank-5 update touches the leading block only; the lower triangle, five rows at a time, then mirrored. */
+    memset(H, 0, sizeof(double) * nv * nv);
+    for (int k = 0; k < N; ++k) {
+        const int c = NU * k + NU;
+        const double *r0 = J + k * 5 * nv, *r1 = r0 + nv, *r2 = r1 + nv, *r3 = r2 + nv, *r4 = r3 + nv;
+        for (int a = 0; a < c; ++a) {
+            const double w0 = r0[a], w1 = r1[a], w2 = r2[a], w3 = r3[a], w4 = r4[a];
+            double *restrict h = H + a * nv;
+            for (int b = 0; b <= a; ++b) h[b] += w0 * r0[b] + w1 * r1[b] + w2 * r2[b] + w3 * r3[b] + w4 * r4[b];
+        }
+    }
+    for (int a = 0; a < nv; ++a) {
+        H[a * nv + a] += wu[a];
+        for (int b = 0; b < a; ++b) H[b * nv + a] = H[a * nv + b];
     }
 }

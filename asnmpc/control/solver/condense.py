@@ -15,7 +15,9 @@ Layouts (the generated linearisation's outputs, column-major): As (8, 8 n_s N) a
 by node and sample by sample; Az (8, 8 N), Bz (8, 2 N); W (8 n_s, N); dhz (8, N); vcoef (2, N).
 sqrt_mu (N). Results, row-major: ``dZ`` (N+1, 8, 2N), ``dg`` (N, 2N), ``J`` (N, 5, 2N); row 5 of node j
 is the curvature row of node j's heading (its last stays zero: mu_0 weighs node 0, fixed by x0). Columns past node k's 2k
-controls stay zero.
+controls stay zero. ``H`` (2N, 2N) = J'J + diag(w_u), the Gauss-Newton Hessian with the inputs' weights ``wu``
+(2N): the C forms it from J's block structure (node k's rows in its first 2k+2 columns only), 0.3 of the time of
+one BLAS product of the whole J here.
 """
 
 from __future__ import annotations
@@ -32,28 +34,31 @@ SOURCE = Path(__file__).with_name("condense.c")
 
 
 class Condenser:
-    """Binds the linearisation's output buffers once; ``__call__(n_u)`` fills ``dZ``, ``dg`` and ``J``."""
+    """Binds the linearisation's output buffers once; ``__call__(n_u)`` fills ``dZ``, ``dg``, ``J`` and ``H``."""
 
     def __init__(self, N: int, n_s: int, a0: np.ndarray | None, sqrt_wy: np.ndarray, As: np.ndarray | None, Bs: np.ndarray | None,
                  Az: np.ndarray, Bz: np.ndarray, W: np.ndarray, dhz: np.ndarray, vcoef: np.ndarray, sqrt_mu: np.ndarray,
-                 rows: np.ndarray, cache_dir: Path, flags: list[str], enabled: bool = True) -> None:
-        """``rows``: the step Jacobians' structure (``trajectory.chain_rows``), which the C recursion skips the zeros of."""
+                 rows: np.ndarray, wu: np.ndarray, cache_dir: Path, flags: list[str], enabled: bool = True) -> None:
+        """``rows``: the step Jacobians' structure (``trajectory.chain_rows``), which the C recursion skips the zeros of;
+        ``wu``: the weights (2N) of the stacked controls, on the Hessian's diagonal."""
         self.N, self.n_s, nv = N, n_s, NU * N
         self.a0 = np.ascontiguousarray(a0 if a0 is not None else np.zeros(0), dtype=float)
         self.sqrt_wy = np.ascontiguousarray(sqrt_wy, dtype=float)
         empty = np.zeros(0)
         self._in = [As if As is not None else empty, Bs if Bs is not None else empty, Az, Bz, self.a0, W, dhz, vcoef, self.sqrt_wy, sqrt_mu]
         self.rows = np.ascontiguousarray(rows, dtype=np.int32)
+        self.wu = np.ascontiguousarray(wu, dtype=float)
         self.dZ = np.zeros((N + 1, NX, nv))
         self.dg = np.zeros((N, nv))
         self.J = np.zeros((N, 5, nv))
+        self.H = np.zeros((nv, nv))
         lib = compiled_source(SOURCE, cache_dir, flags, enabled)
         self.mode = "compiled" if lib is not None else "interpreted"
         if lib is not None:
             self._fn = ctypes.CDLL(str(lib)).asnmpc_condense
             self._fn.restype = None
             self._S = np.zeros((2, max(n_s, 1), NX, nv))  # the C recursion's work: two nodes of every sample
-            self._ptrs = [ctypes.c_void_p(a.ctypes.data) for a in (*self._in, self.rows, self._S, self.dZ, self.dg, self.J)]
+            self._ptrs = [ctypes.c_void_p(a.ctypes.data) for a in (*self._in, self.rows, self.wu, self._S, self.dZ, self.dg, self.J, self.H)]
             return
         # The fallback's numpy views of the inputs, and every node's sample sensitivities.
         self._Az = Az.reshape(N, NX, NX).transpose(0, 2, 1)
@@ -97,3 +102,6 @@ class Condenser:
         J[:, 0:3] = dZ[1:, 0:3] * w[:, 0:3, None]
         J[:, 3] = w[:, 3, None] * (self._vcoef[:, 0, None] * dZ[1:, 3] + self._vcoef[:, 1, None] * dZ[1:, 4])
         J[:-1, 4] = self._sqrt_mu[1:, None] * dZ[1:-1, 2]
+        Jm = J.reshape(5 * N, -1)
+        np.matmul(Jm.T, Jm, out=self.H)
+        self.H[np.diag_indices_from(self.H)] += self.wu

@@ -3,8 +3,8 @@
 The QP is condensed in the 2N controls plus N slacks on the robustified acceleration constraint.
 Everything nonlinear of a step (the sample trajectories and their step Jacobians, h and its PCE
 moments, the residuals, the merit) is one generated function (``condensed``); the block recursion of
-the sensitivities and the Gauss-Newton rows run in compiled C (``condense``); the Hessian J'J is one
-BLAS product. The line search evaluates a second generated function, value-only.
+the sensitivities, the Gauss-Newton rows and the Hessian J'J run in compiled C (``condense``). The line
+search evaluates a second generated function, value-only.
 
 On this tracking problem the full Gauss-Newton step is not always a contraction: where the plan lags
 far behind an accelerating reference, the neglected second-order term makes the GN iteration diverge
@@ -96,16 +96,14 @@ class StructuredRti:
         self._val = (val["merit"], val["g"], val["var_h"], val["Z"].reshape(N + 1, NX), val["Xs"].reshape(N + 1, n_s, NX))
         self.condense = Condenser(N, n_s, self.pce.A[0] if stochastic else None, sqrt_output_weights(s), out.get("As"), out.get("Bs"),
                                   out["Az"], out["Bz"], out["W"], out["dhz"], out["vcoef"], out["sqrt_mu"], chain_rows(vehicle, s.Ts),
-                                  cache_dir, s.cflags, s.compile)
+                                  input_weights(s), cache_dir, s.cflags, s.compile)
         self.build["load_s"] = time.perf_counter() - t0
         self.build["condense"] = self.condense.mode
         nv = NU * N
-        self._wu = input_weights(s)
+        self._wu = self.condense.wu
         self._u_lb = np.tile([vehicle.jerk_min, -vehicle.omega_max], N)
         self._u_ub = np.tile([vehicle.jerk_max, vehicle.omega_max], N)
-        self._diag = np.arange(nv)
         self._tan_sideslip = float(np.tan(s.sideslip_max_rad))
-        self._H = np.zeros((nv, nv))
         self._f = np.zeros(nv)
         self.qp = SoftQp(nv, N, N, s.slack_l1, s.slack_l2, s.qp_iter_limit, s.qp_time_limit_s)
 
@@ -167,11 +165,10 @@ class StructuredRti:
         t_lin = time.perf_counter()
         Z, dZ, g, dg = self._Z, self.dZ, self.g, self.dg
 
-        # Cost: Gauss-Newton on nodes 1..N (its rows include the convex heading-curvature term) and the inputs.
+        # Cost: Gauss-Newton on nodes 1..N (its rows include the convex heading-curvature term) and the inputs;
+        # the condenser formed H = J'J + diag(w_u).
         Jm = self.condense.J.reshape(5 * N, -1)
-        H = self._H
-        np.matmul(Jm.T, Jm, out=H)
-        H[self._diag, self._diag] += self._wu
+        H = self.condense.H
         np.matmul(Jm.T, self._res, out=self._f)
         self._f += self._wu * U_flat
         merit0 = float(self._merit[0])
