@@ -59,7 +59,7 @@ def main(folder: Path, with_eval: bool) -> None:
     timer.start()
     try:
         train(folder, SlowEnv, 2, 10_000, {"n_steps": 8, "batch_size": 8, "n_epochs": 1}, 0, 16, 16 if with_eval else 0,
-              SlowEnv, 2, show=False)
+              [SlowEnv, SlowEnv], show=False)
     except KeyboardInterrupt:
         print(f"stopped {time.monotonic() - sent[0]:.2f} s after the signal; workers left: {len(multiprocessing.active_children())}")
 

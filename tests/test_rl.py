@@ -1,5 +1,6 @@
 """The RL environment and PPO training: checkers, actions, rewards, invariance, truncation, resume, layout."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -127,6 +128,7 @@ def _train(tmp_path, *args):
 
 
 TINY = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=16", "ppo.eval_episodes=2",
+        "ppo.eval_scenarios=[accurate,inaccurate-high]",  # the selection episodes under scenarios of their own
         "sim.duration_s=5", "rl.time_limit_s=3", *SHORT[1:]]  # training episodes of 4 steps: 2 per rollout
 
 
@@ -523,3 +525,36 @@ def test_an_evaluation_of_an_agent_that_observes_the_estimate_runs_the_estimator
     (cfg, _), policy = job_config(Job("asnmpc", "accurate", "monteblanco", 0, str(tmp_path / "policy.zip")), [])
     assert cfg.rl.observe_estimate and cfg.estimator.name == "innovation"
     check_layout(policy, build_env(evaluation_config(cfg)).layout())
+
+
+@pytest.mark.parametrize("name", ["accurate", "inaccurate", "inaccurate-high", "feasibility", "nominal"])
+def test_a_scenario_applied_to_a_config_is_the_config_composed_with_it(name):
+    """``with_scenario`` on a composed config gives, field for field, the config that Hydra composes with the
+    scenario (its noise preset, the SNMPC's assumption and name)."""
+    from asnmpc.experiments.jobs import with_scenario
+
+    base = ["controller=snmpc", "controller.mpc.kappa=0.3", "track.name=oval", "seed=3"]
+    plain, _ = compose_config(base)
+    composed, _ = compose_config([*base, f"scenario={name}"])
+    assert with_scenario(plain, name) == composed
+    assert composed != plain
+
+
+def test_selection_episodes_take_the_scenarios_in_turn():
+    """With ``ppo.eval_scenarios`` each selection episode runs under its scenario (noise, fixed assumption),
+    cycling through the list, without the training's assumption factor; without it every episode has the
+    training's own evaluation config."""
+    from asnmpc.experiments.env_factory import evaluation_config
+    from asnmpc.experiments.jobs import with_scenario
+    from asnmpc.experiments.train import evaluation_configs
+
+    robust = rl_overrides(["rl.assumption_factor=[0.25,3]", "ppo.eval_episodes=5"])
+    cfg, _ = compose_config([*robust, "ppo.eval_scenarios=[inaccurate,inaccurate-low]"])
+    cfgs = evaluation_configs(cfg)
+    assert [c.scenario for c in cfgs] == ["inaccurate", "inaccurate-low", "inaccurate", "inaccurate-low", "inaccurate"]
+    assert [c.controller.mpc.sigma_w for c in cfgs[:2]] == [[0.8, 0.35, 0.035], [0.25, 0.25, 0.02]]
+    assert all(c.controller.sigma_assumption == "fixed" and c.rl.assumption_factor == [] for c in cfgs)
+    assert all(c.rl == dataclasses.replace(evaluation_config(cfg).rl, assumption_factor=[]) for c in cfgs)
+    assert cfgs[0] == with_scenario(dataclasses.replace(evaluation_config(cfg), rl=cfgs[0].rl), "inaccurate")
+    plain, _ = compose_config(robust)
+    assert evaluation_configs(plain) == [evaluation_config(plain)] * 5

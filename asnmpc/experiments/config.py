@@ -107,6 +107,9 @@ class PpoConfig:
     checkpoint_every: int = 1_000
     eval_every: int = 2_000
     eval_episodes: int = 3  # deterministic full-length episodes per evaluation, in parallel, on the same seeds each time
+    # The scenarios (conf/scenario) of the evaluation episodes, in turn: e.g. the inaccurate ones for an agent trained
+    # under wrong assumptions. Empty: the training's own noise and assumption.
+    eval_scenarios: list[str] = field(default_factory=list)
     # The selection score (rl/selection.py: SelectionScore), m: the mean max |e_lat| plus these per early-stopped
     # episode and per interval with a true-h violation or an infeasible call (0: not counted), over the episodes.
     eval_early_stop_penalty_m: float = 10.0

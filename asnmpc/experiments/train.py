@@ -16,6 +16,7 @@ from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
+from asnmpc.experiments.jobs import scenarios, with_scenario
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import load_policy, widened_params, write_layout
 from asnmpc.rl.ppo import check_train_executor, train
@@ -59,6 +60,23 @@ def selection_score(cfg: AppConfig) -> SelectionScore:
         if value < 0:
             raise UserError(f"ppo.{key}: expected >= 0 (m), got {value}")
     return SelectionScore(*penalties.values())
+
+
+def evaluation_configs(cfg: AppConfig) -> list[AppConfig]:
+    """The config of each of the ``ppo.eval_episodes`` selection episodes: the training's own noise and
+    assumption (``evaluation_config``), or with ``ppo.eval_scenarios`` those scenarios in turn (their noise and
+    fixed or accurate assumption, no assumption factor), e.g. the inaccurate ones that a robust agent is judged
+    on; the episodes' seeds follow each other from ``EVAL_SEED``."""
+    base = evaluation_config(cfg)
+    names = list(cfg.ppo.eval_scenarios)
+    unknown = [n for n in names if n not in scenarios()]
+    if unknown:
+        raise UserError(f"ppo.eval_scenarios: unknown scenario '{unknown[0]}' (known: {', '.join(scenarios())})")
+    if not names:
+        return [base] * cfg.ppo.eval_episodes
+    plain = dataclasses.replace(base, rl=dataclasses.replace(base.rl, assumption_factor=[]))
+    per_scenario = {name: with_scenario(plain, name) for name in names}
+    return [per_scenario[names[i % len(names)]] for i in range(cfg.ppo.eval_episodes)]
 
 
 def whole_rollouts(total_steps: int, n_steps: int, n_envs: int) -> int:
@@ -109,6 +127,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
     if p.eval_every < 0:
         raise UserError(f"ppo.eval_every: expected >= 0 (0: no evaluation), got {p.eval_every}")
     score = selection_score(cfg)
+    eval_cfgs = evaluation_configs(cfg)  # an unknown ppo.eval_scenarios name fails here, before a folder exists
     if resume is not None and n_envs != before:
         say(f"continuing with {n_envs} worker(s) instead of {before}: from here on the training differs from an uninterrupted one")
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
@@ -122,11 +141,11 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         write_layout(folder, probe.layout())
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
     make_env = functools.partial(build_env, cfg)
-    eval_cfg = evaluation_config(cfg)
+    eval_envs = [functools.partial(build_env, c) for c in eval_cfgs]
     init = probe.codec.logit_offsets(p.init_logit) if resume is None and init_params is None and p.init_logit != 0.0 else None
     try:
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
-              functools.partial(build_env, eval_cfg), p.eval_episodes, EVAL_SEED, resume=resume is not None, show=show,
+              eval_envs, EVAL_SEED, resume=resume is not None, show=show,
               init_logits=init, init_params=init_params, score=score, say=say,
               executor=executor, address=address, **dict(zip(("best_name", "final_name"), policy_files(folder))))
     except WorkerLost as e:

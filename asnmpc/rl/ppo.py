@@ -33,8 +33,7 @@ TRAIN_EXECUTORS = ("local", "ray")
 
 
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
-          checkpoint_every: int, eval_every: int, make_eval_env: EnvFactory | None = None, eval_episodes: int = 1,
-          eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
+          checkpoint_every: int, eval_every: int, make_eval_envs: list[EnvFactory] | None = None, eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
           score: SelectionScore = SelectionScore(), say: Callable[[str], None] = print, best_name: str = "best.zip",
           final_name: str = "policy.zip", executor: str = "local", address: str | None = None) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
@@ -43,7 +42,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     ``init_logits`` is added to the bias of a new policy's action head (see ``ActionCodec.logit_offsets``);
     ``init_params`` (a policy's ``state_dict``) replaces a new policy's parameters.
     ``checkpoint_every`` and ``eval_every`` count environment steps over all ``n_envs`` workers; an
-    evaluation runs ``eval_episodes`` deterministic episodes of ``make_eval_env``, one worker each, from
+    evaluation runs one deterministic episode of each of ``make_eval_envs``, one worker each, from
     ``eval_seed``, ranked by ``score`` (see ``SeededEval``). Every rollout starts with fresh episodes
     (``FreshEpisodes``), so a resumed training is the uninterrupted one: the same policy, bit for bit, when
     no QP hit its time limit (``controller.mpc.qp_time_limit_s``, the one input that depends on the machine's speed).
@@ -88,9 +87,10 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         checkpoint = AtomicCheckpoint(folder, max(checkpoint_every, 1), monitor)
         callbacks = [FreshEpisodes(seed), checkpoint, StopWhenAsked(stop)]
         eval_vec = None
-        if eval_every > 0 and make_eval_env is not None:
+        if eval_every > 0 and make_eval_envs:
             # Its workers run only between rollouts, so on Ray they reserve no CPU of the training's.
-            evaluators = vector_env([worker(make_eval_env) for _ in range(eval_episodes)], executor, address, num_cpus=0.0)
+            eval_episodes = len(make_eval_envs)
+            evaluators = vector_env([worker(f) for f in make_eval_envs], executor, address, num_cpus=0.0)
             eval_vec = VecMonitor(evaluators)  # wrapped like the training env (SB3's EvalCallback warns on a mismatch); logs to no file
             callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, score, best_name,
                                         between_steps=stop.check))
