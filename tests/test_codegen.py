@@ -136,12 +136,13 @@ def test_compiled_recursion_matches_numpy(tmp_path, structure):
         assert np.array_equal(c.H, c.H.T)
 
 
-def test_native_code_is_cached_per_cpu(monkeypatch):
-    """A library built with -march=native is keyed by the CPU's model and flags: another CPU (one flag more)
-    builds its own; portable flags give one key on every CPU."""
+def test_native_code_is_cached_per_cpu(monkeypatch, tmp_path):
+    """A library built with -march=native, generated or from a C source, is keyed by the CPU's model and flags:
+    another CPU (one flag more) builds its own; portable flags give one key on every CPU."""
     import casadi as ca
 
     import asnmpc.control.solver.codegen as codegen
+    from asnmpc.control.solver.condense import SOURCE
 
     x = ca.SX.sym("x")
     f = ca.Function("f", [x], [x * x])
@@ -149,5 +150,7 @@ def test_native_code_is_cached_per_cpu(monkeypatch):
     for cpu in ("EPYC x86_64 fpu sse2 avx2 fma", "EPYC x86_64 fpu sse2 avx2 fma avx512f"):
         monkeypatch.setattr(codegen, "cpu_identity", lambda cpu=cpu: cpu)
         keys[cpu] = (codegen.cache_key(f, ["-O3", "-march=native"]), codegen.cache_key(f, ["-O3"]))
-    (native_a, plain_a), (native_b, plain_b) = keys.values()
+        keys[cpu + " C"] = (codegen.compiled_source(SOURCE, tmp_path, ["-O3", "-march=native"]), codegen.compiled_source(SOURCE, tmp_path, ["-O3"]))
+    (native_a, plain_a), (lib_native_a, lib_plain_a), (native_b, plain_b), (lib_native_b, lib_plain_b) = keys.values()
     assert native_a != native_b and plain_a == plain_b and native_a != plain_a
+    assert lib_native_a != lib_native_b and lib_plain_a == lib_plain_b and lib_native_a.is_file() and lib_native_b.is_file()

@@ -27,13 +27,13 @@ _WARNED: set[str] = set()
 
 
 def cache_key(f: ca.Function, flags: list[str]) -> str:
-    h = hashlib.sha256()
-    h.update(f.serialize().encode())
-    h.update(" ".join(flags).encode())
-    h.update(ca.__version__.encode())
-    if any("native" in x for x in flags):  # code for this CPU's instruction set: another CPU builds its own
-        h.update(cpu_identity().encode())
-    return h.hexdigest()[:16]
+    return hashlib.sha256((f.serialize() + " ".join(flags) + ca.__version__ + _native_cpu(flags)).encode()).hexdigest()[:16]
+
+
+def _native_cpu(flags: list[str]) -> str:
+    """With ``-march=native`` the code is for this CPU's instruction set: its model and flags join the cache
+    key, so that another CPU builds its own (empty for portable flags)."""
+    return cpu_identity() if any("native" in x for x in flags) else ""
 
 
 def compiler() -> str | None:
@@ -57,7 +57,7 @@ def compiled_source(source: Path, cache_dir: Path, flags: list[str], enabled: bo
     """The shared library built from the C file ``source`` (cached like ``compiled``), or None where it
     cannot be built (no compiler, compilation disabled or failed): the caller falls back to numpy."""
     text = Path(source).read_text()
-    key = hashlib.sha256((text + " ".join(flags)).encode()).hexdigest()[:16]
+    key = hashlib.sha256((text + " ".join(flags) + _native_cpu(flags)).encode()).hexdigest()[:16]
 
     def write(tmp: Path) -> str:
         (tmp / Path(source).name).write_text(text)
