@@ -16,7 +16,7 @@ from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
-from asnmpc.experiments.jobs import scenarios, with_scenario
+from asnmpc.experiments.jobs import with_scenario
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import load_policy, widened_params, write_layout
 from asnmpc.rl.ppo import check_train_executor, train
@@ -69,13 +69,13 @@ def evaluation_configs(cfg: AppConfig) -> list[AppConfig]:
     on; the episodes' seeds follow each other from ``EVAL_SEED``."""
     base = evaluation_config(cfg)
     names = list(cfg.ppo.eval_scenarios)
-    unknown = [n for n in names if n not in scenarios()]
-    if unknown:
-        raise UserError(f"ppo.eval_scenarios: unknown scenario '{unknown[0]}' (known: {', '.join(scenarios())})")
     if not names:
         return [base] * cfg.ppo.eval_episodes
     plain = dataclasses.replace(base, rl=dataclasses.replace(base.rl, assumption_factor=[]))
-    per_scenario = {name: with_scenario(plain, name) for name in names}
+    try:
+        per_scenario = {name: with_scenario(plain, name) for name in names}
+    except UserError as e:  # an unknown name (jobs.scenario_overrides), said with the key that holds it
+        raise UserError(f"ppo.eval_scenarios: {e}") from None
     return [per_scenario[names[i % len(names)]] for i in range(cfg.ppo.eval_episodes)]
 
 

@@ -33,7 +33,8 @@ TRAIN_EXECUTORS = ("local", "ray")
 
 
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
-          checkpoint_every: int, eval_every: int, make_eval_envs: list[EnvFactory] | None = None, eval_seed: int = 12345, resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
+          checkpoint_every: int, eval_every: int, make_eval_envs: list[EnvFactory] | None = None, eval_seed: int = 12345,
+          resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
           score: SelectionScore = SelectionScore(), say: Callable[[str], None] = print, best_name: str = "best.zip",
           final_name: str = "policy.zip", executor: str = "local", address: str | None = None) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
