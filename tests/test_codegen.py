@@ -93,16 +93,12 @@ def test_chain_rows_hold_every_nonzero_of_the_step_jacobian():
     assert mask.sum() == 37 and [tuple(r) for r in rows[6:]] == [(1, 0, 0), (1, 0, 0)]
 
 
-@pytest.mark.parametrize("structure", ["dense", "model"])
-def test_compiled_recursion_matches_numpy(tmp_path, structure):
-    """condense.c against its numpy fallback on random step Jacobians and weights, for every kind of UPH
-    (none, one node, inside the horizon, the whole horizon), columns past each node's controls zero, and the
-    Gauss-Newton Hessian J'J + diag(w_u) (symmetric); with dense Jacobians (rows that skip nothing) and with the
-    model's structure (its zeros skipped)."""
+def _condensers(tmp_path, structure, N=12, n_s=10):
+    """A compiled Condenser and its numpy fallback on the same random step Jacobians and weights: dense ones (rows
+    that skip nothing) or with the model's structure (its zeros and ones)."""
     from asnmpc.control.solver.condense import Condenser
     from asnmpc.control.solver.trajectory import chain_rows
 
-    N, n_s = 12, 10
     rng = np.random.default_rng(0)
     data = {k: rng.normal(size=n) for k, n in (("As", 64 * n_s * N), ("Bs", 16 * n_s * N), ("Az", 64 * N), ("Bz", 16 * N),
                                                ("W", 8 * n_s * N), ("dhz", 8 * N), ("vcoef", 2 * N), ("sqrt_mu", N))}
@@ -124,6 +120,15 @@ def test_compiled_recursion_matches_numpy(tmp_path, structure):
     c = Condenser(N, n_s, a0, sqrt_wy, *args, tmp_path, ["-O3"])
     p = Condenser(N, n_s, a0, sqrt_wy, *args, tmp_path, ["-O3"], enabled=False)
     assert (c.mode, p.mode) == ("compiled", "interpreted")
+    return c, p
+
+
+@pytest.mark.parametrize("structure", ["dense", "model"])
+def test_compiled_recursion_matches_numpy(tmp_path, structure):
+    """condense.c against its numpy fallback for every kind of UPH (none, one node, inside the horizon, the whole
+    horizon), columns past each node's controls zero, and the Gauss-Newton Hessian J'J + diag(w_u) (symmetric)."""
+    N = 12
+    c, p = _condensers(tmp_path, structure, N)
     for n_u in (0, 1, 5, N):
         c(n_u)
         p(n_u)
@@ -134,6 +139,36 @@ def test_compiled_recursion_matches_numpy(tmp_path, structure):
             assert not c.dZ[k, :, 2 * k :].any()
         assert np.abs(c.dZ).max() > 0.1
         assert np.array_equal(c.H, c.H.T)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in matmul:RuntimeWarning")  # inf times J's zeros
+def test_compiled_qp_data_matches_numpy(tmp_path):
+    """The QP's gradient and constraints from condense.c against numpy's (``SoftQp.load``'s layout) at a random
+    plan, and its finiteness verdict: an infinite residual, a NaN g or a NaN in the Hessian's inputs each fail it."""
+    from asnmpc.control.solver.qp import SoftQp
+
+    N, n_s = 12, 10
+    rng = np.random.default_rng(1)
+    U, res, g, Z = rng.normal(size=2 * N), rng.normal(size=5 * N), rng.uniform(0, 2, size=N), rng.normal(size=(N + 1, 8))
+    u_lb, u_ub = np.tile([-8.0, -0.3], N), np.tile([6.0, 0.3], N)
+    c, p = _condensers(tmp_path, "model", N, n_s)
+    qps = [SoftQp(2 * N, N, N, 1.0, 1.0, 100, 1.0) for _ in range(2)]
+    for cond, qp in zip((c, p), qps):
+        cond.bind_qp(U, res, g, Z, u_lb, u_ub, 0.61, qp)
+        cond(5)
+    assert c.qp_data() and p.qp_data()
+    assert np.allclose(c.f, p.f, rtol=1e-12, atol=1e-12) and np.abs(c.f).max() > 0.1
+    assert np.allclose(qps[0].A_hard, qps[1].A_hard, rtol=1e-12, atol=1e-12)  # dg and dZ: the recursions' rounding
+    assert np.array_equal(qps[0].A_hard[:N], c.dg) and np.array_equal(qps[0].A_hard[N:], c.dZ[1:, 6])
+    assert np.array_equal(qps[0].bu_hard, qps[1].bu_hard) and np.array_equal(qps[0].bl_hard, qps[1].bl_hard)
+    assert np.array_equal(qps[0].bu_hard[2 * N : 3 * N], 1.0 - g) and np.array_equal(qps[0].bl_hard[3 * N :], -0.61 - Z[1:, 6])
+    for bad in (lambda: res.__setitem__(7, np.inf), lambda: g.__setitem__(3, np.nan)):
+        bad()
+        assert not c.qp_data() and not p.qp_data()
+        res[:], g[:] = np.nan_to_num(res, posinf=1.0), np.nan_to_num(g, nan=0.5)
+        assert c.qp_data() and p.qp_data()
+    c.H[4, 4] = np.nan
+    assert not c.qp_data()
 
 
 def test_native_code_is_cached_per_cpu(monkeypatch, tmp_path):

@@ -2,6 +2,7 @@
  * to the stacked controls, the gradient of the robustified constraint, the Gauss-Newton Jacobian and Hessian.
  * See condense.py for the layout of every array; the inner loops run over contiguous columns. */
 
+#include <stdint.h>
 #include <string.h>
 
 #define NX 8
@@ -111,4 +112,47 @@ void asnmpc_condense(int N, int ns, int nu, const double *As, const double *Bs, 
         H[a * nv + a] += wu[a];
         for (int b = 0; b < a; ++b) H[b * nv + a] = H[a * nv + b];
     }
+}
+
+/* 1 when none of x[0:n] is infinite or NaN (all exponent bits set), read from the bits: no floating-point
+ * flag (-ffinite-math-only, -ffast-math) can fold it away */
+static int all_finite(const double *x, int n) {
+    uint64_t bad = 0;
+    for (int i = 0; i < n; ++i) {
+        uint64_t b;
+        memcpy(&b, x + i, sizeof b);
+        bad |= (~b & 0x7ff0000000000000ULL) == 0;
+    }
+    return bad == 0;
+}
+
+/* The data of the QP without slacks at the plan U (2N): the gradient f = J' res + wu .* U, the constraint rows
+ * A = [dg; d delta_f / dU of nodes 1..N] and the bounds [u_lb - U, u_ub - U | -big, 1 - g | -dmax - delta_j,
+ * dmax - delta_j] (the layout of ``qp.SoftQp``). Z is (N+1, 8) row-major. Returns 1 when H, f, A and the bounds
+ * are finite, else 0. */
+int asnmpc_qp_data(int N, const double *J, const double *res, const double *wu, const double *U, const double *u_lb,
+                   const double *u_ub, const double *g, const double *Z, double dmax, double big, const double *H,
+                   const double *dZ, const double *dg, double *f, double *A, double *bu, double *bl) {
+    const int nv = NU * N, m = 5 * N;
+    for (int a = 0; a < nv; ++a) f[a] = wu[a] * U[a];
+    for (int r = 0; r < m; ++r) {  /* row r of node r / 5: zero past its 2 (r / 5) + 2 controls */
+        const double w = res[r], *restrict x = J + r * nv;
+        const int c = NU * (r / 5) + NU;
+        if (w == 0.0) continue;
+        for (int a = 0; a < c; ++a) f[a] += w * x[a];
+    }
+    memcpy(A, dg, sizeof(double) * N * nv);
+    for (int j = 1; j <= N; ++j) memcpy(A + (N + j - 1) * nv, dZ + (j * NX + 6) * nv, sizeof(double) * nv);
+    for (int a = 0; a < nv; ++a) {
+        bu[a] = u_ub[a] - U[a];
+        bl[a] = u_lb[a] - U[a];
+    }
+    for (int j = 0; j < N; ++j) {
+        const double delta = Z[(j + 1) * NX + 6];
+        bu[nv + j] = 1.0 - g[j];
+        bl[nv + j] = -big;
+        bu[nv + N + j] = dmax - delta;
+        bl[nv + N + j] = -dmax - delta;
+    }
+    return all_finite(H, nv * nv) & all_finite(A, 2 * N * nv) & all_finite(f, nv) & all_finite(bu, nv + 2 * N) & all_finite(bl, nv + 2 * N);
 }

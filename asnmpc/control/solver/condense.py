@@ -17,7 +17,10 @@ sqrt_mu (N). Results, row-major: ``dZ`` (N+1, 8, 2N), ``dg`` (N, 2N), ``J`` (N, 
 is the curvature row of node j's heading (its last stays zero: mu_0 weighs node 0, fixed by x0). Columns past node k's 2k
 controls stay zero. ``H`` (2N, 2N) = J'J + diag(w_u), the Gauss-Newton Hessian with the inputs' weights ``wu``
 (2N): the C forms it from J's block structure (node k's rows in its first 2k+2 columns only), 0.3 of the time of
-one BLAS product of the whole J here.
+one BLAS product of the whole J here. ``qp_data`` then writes the gradient f = J' res + w_u U and the QP's
+constraints straight into ``qp.SoftQp``'s buffers, with one finiteness verdict. With the line search writing only
+U (``rti``), a call takes 0.85 of its time for the NMPC and 0.91-0.93 for the SNMPC at n_u 25 against the numpy
+assembly and checks it replaced (the two interleaved in one process).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from asnmpc.control.solver.codegen import compiled_source
+from asnmpc.control.solver.qp import INF, SoftQp
 from asnmpc.vehicle.model import NU, NX
 
 SOURCE = Path(__file__).with_name("condense.c")
@@ -55,8 +59,11 @@ class Condenser:
         lib = compiled_source(SOURCE, cache_dir, flags, enabled)
         self.mode = "compiled" if lib is not None else "interpreted"
         if lib is not None:
-            self._fn = ctypes.CDLL(str(lib)).asnmpc_condense
+            cdll = ctypes.CDLL(str(lib))
+            self._fn = cdll.asnmpc_condense
             self._fn.restype = None
+            self._qp_fn = cdll.asnmpc_qp_data
+            self._qp_fn.restype = ctypes.c_int
             self._S = np.zeros((2, max(n_s, 1), NX, nv))  # the C recursion's work: two nodes of every sample
             self._ptrs = [ctypes.c_void_p(a.ctypes.data) for a in (*self._in, self.rows, self.wu, self._S, self.dZ, self.dg, self.J, self.H)]
             return
@@ -71,6 +78,34 @@ class Condenser:
         self._vcoef = vcoef.reshape(N, 2)
         self._sqrt_mu = sqrt_mu
         self._Ss = np.zeros((N + 1, max(n_s, 1), NX, nv))
+
+    def bind_qp(self, U: np.ndarray, res: np.ndarray, g: np.ndarray, Z: np.ndarray, u_lb: np.ndarray, u_ub: np.ndarray,
+                delta_max: float, qp: SoftQp) -> None:
+        """Where ``qp_data`` reads the plan ``U`` (2N, stacked), the weighted residuals ``res`` (5N), ``g`` (N), ``Z``
+        (N+1, 8) and the input bounds (2N) from, with the steering bound ``delta_max`` (rad); it writes the
+        gradient ``f`` (2N) and the constraints of ``qp`` (``SoftQp.load``'s layout)."""
+        self.f = np.zeros(NU * self.N)
+        self._qp_in = (U, res, g, Z, u_lb, u_ub, delta_max, qp)
+        if self.mode == "compiled":
+            c = ctypes.c_void_p
+            self._qp_ptrs = [ctypes.c_int(self.N), c(self.J.ctypes.data), c(res.ctypes.data), c(self.wu.ctypes.data), c(U.ctypes.data),
+                             c(u_lb.ctypes.data), c(u_ub.ctypes.data), c(g.ctypes.data), c(Z.ctypes.data), ctypes.c_double(delta_max),
+                             ctypes.c_double(INF), c(self.H.ctypes.data), c(self.dZ.ctypes.data), c(self.dg.ctypes.data), c(self.f.ctypes.data),
+                             c(qp.A_hard.ctypes.data), c(qp.bu_hard.ctypes.data), c(qp.bl_hard.ctypes.data)]
+
+    def qp_data(self) -> bool:
+        """After ``__call__``: the gradient f = J' res + w_u U into ``f`` and the QP's constraints at U into the bound
+        ``SoftQp``: its rows dg and d delta_f / dU of nodes 1..N, bounds 1 - g and +-delta_max - delta_f. Returns
+        whether H, f and the constraints are all finite."""
+        if self.mode == "compiled":
+            return bool(self._qp_fn(*self._qp_ptrs))
+        U, res, g, Z, u_lb, u_ub, dmax, qp = self._qp_in
+        np.matmul(self.J.reshape(5 * self.N, -1).T, res, out=self.f)
+        self.f += self.wu * U
+        delta = Z[1:, 6]
+        qp.load(u_lb - U, u_ub - U, self.dg, 1.0 - g, self.dZ[1:, 6], -dmax - delta, dmax - delta)
+        return bool(np.isfinite(self.H).all() and np.isfinite(self.f).all() and np.isfinite(qp.A_hard).all()
+                    and np.isfinite(qp.bu_hard).all() and np.isfinite(qp.bl_hard).all())
 
     def __call__(self, n_u: int) -> None:
         if self.mode == "compiled":

@@ -50,6 +50,8 @@ class SoftQp:
         self.bu_soft = np.zeros(nv + n_soft + m)
         self.bl_soft = np.zeros(nv + n_soft + m)
         self.bu_soft[nv : nv + n_soft] = INF
+        self._no_slack = np.zeros(n_soft)
+        self._no_slack.flags.writeable = False
         self.reset()
 
     def reset(self) -> None:
@@ -58,30 +60,39 @@ class SoftQp:
         self.lam_soft = np.zeros(self.nv + 2 * self.ns + self.nh)
         self.lam_soft[self.nv : self.nv + self.ns] = -1.0  # s >= 0 active at the lower bound
 
-    def solve(self, H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, b: np.ndarray,
-              C: np.ndarray, cl: np.ndarray, cu: np.ndarray) -> QpSolution:
+    def load(self, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, b: np.ndarray, C: np.ndarray, cl: np.ndarray, cu: np.ndarray) -> None:
+        """The constraints of the next ``solve_loaded`` into the buffers of the QP without slacks: ``A`` = [G; C],
+        ``bu`` = [ub, b, cu] and ``bl`` = [lb, -INF, cl] (``condense.c`` writes the same layout in place)."""
         nv, ns = self.nv, self.ns
         A, bu, bl = self.A_hard, self.bu_hard, self.bl_hard
         A[:ns], A[ns:] = G, C
         bu[:nv], bl[:nv] = ub, lb
         bu[nv : nv + ns], bl[nv : nv + ns] = b, -INF
         bu[nv + ns :], bl[nv + ns :] = cu, cl
+
+    def solve(self, H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, b: np.ndarray,
+              C: np.ndarray, cl: np.ndarray, cu: np.ndarray) -> QpSolution:
+        self.load(lb, ub, G, b, C, cl, cu)
+        return self.solve_loaded(H, f)
+
+    def solve_loaded(self, H: np.ndarray, f: np.ndarray) -> QpSolution:
+        """Solve with the constraints in ``A_hard``, ``bu_hard`` and ``bl_hard`` (``load``)."""
+        nv, ns = self.nv, self.ns
+        A, bu, bl = self.A_hard, self.bu_hard, self.bl_hard
         x, _, flag, info = daqp.solve(H, f, A, bu, bl, dual_start=self.lam_hard, **self.opts)
         iters = int(info["iterations"])
-        if flag >= 0 and np.all(np.isfinite(x)):
-            lam = np.asarray(info["lam"])
-            if np.all(lam[nv : nv + ns] <= self.l1):
+        if flag >= 0 and np.isfinite(x).all():
+            lam = info["lam"]
+            if lam[nv : nv + ns].max() <= self.l1:
                 self.lam_hard = lam
-                return QpSolution(np.asarray(x), np.zeros(ns), int(flag), iters, False)
+                return QpSolution(x, self._no_slack, int(flag), iters, False)
         # The soft rows need slack.
         Hs, fs, As, bus, bls = self.H_soft, self.f_soft, self.A_soft, self.bu_soft, self.bl_soft
         Hs[:nv, :nv] = H
         fs[:nv] = f
-        As[:ns, :nv], As[ns:, :nv] = G, C
-        bus[:nv], bls[:nv] = ub, lb
-        o = nv + ns
-        bus[o : o + ns], bls[o : o + ns] = b, -INF
-        bus[o + ns :], bls[o + ns :] = cu, cl
+        As[:, :nv] = A
+        bus[:nv], bls[:nv] = bu[:nv], bl[:nv]
+        bus[nv + ns :], bls[nv + ns :] = bu[nv:], bl[nv:]
         x, _, flag, info = daqp.solve(Hs, fs, As, bus, bls, dual_start=self.lam_soft, **self.opts)
         iters += int(info["iterations"])
         x = np.asarray(x)

@@ -3,8 +3,9 @@
 The QP is condensed in the 2N controls plus N slacks on the robustified acceleration constraint.
 Everything nonlinear of a step (the sample trajectories and their step Jacobians, h and its PCE
 moments, the residuals, the merit) is one generated function (``condensed``); the block recursion of
-the sensitivities, the Gauss-Newton rows and the Hessian J'J run in compiled C (``condense``). The line
-search evaluates a second generated function, value-only.
+the sensitivities, the Gauss-Newton rows, the Hessian J'J, the gradient and the QP's constraint rows and
+bounds run in compiled C (``condense``), which writes them into the QP's buffers. The line search evaluates a
+second generated function, value-only, bound to the same inputs: each trial writes only U.
 
 On this tracking problem the full Gauss-Newton step is not always a contraction: where the plan lags
 far behind an accelerating reference, the neglected second-order term makes the GN iteration diverge
@@ -87,7 +88,9 @@ class StructuredRti:
         t0 = time.perf_counter()
         F, self.build = compiled(linearization_function(vehicle, s, self.pce, f"{kind}_lin_n{N}_s{n_s}"), cache_dir, s.cflags, s.compile)
         Fv, _ = compiled(merit_function(vehicle, s, self.pce, f"{kind}_merit_n{N}_s{n_s}"), cache_dir, s.cflags, s.compile)
-        self._fc, self._fv = FastCall(F), FastCall(Fv)
+        self._fc = FastCall(F)
+        self._fv = FastCall(Fv, self._fc.args)  # the same inputs: the line search writes only U
+        self._U_in = self._fc.args[2]
         out = dict(zip(F.name_out(), self._fc.res))
         self._Z = out["Z"].reshape(N + 1, NX)
         self.g, self.var_h = out["g"], out["var_h"]
@@ -104,8 +107,8 @@ class StructuredRti:
         self._u_lb = np.tile([vehicle.jerk_min, -vehicle.omega_max], N)
         self._u_ub = np.tile([vehicle.jerk_max, vehicle.omega_max], N)
         self._tan_sideslip = float(np.tan(s.sideslip_max_rad))
-        self._f = np.zeros(nv)
         self.qp = SoftQp(nv, N, N, s.slack_l1, s.slack_l2, s.qp_iter_limit, s.qp_time_limit_s)
+        self.condense.bind_qp(self._U_in, self._res, self.g, self._Z, self._u_lb, self._u_ub, vehicle.delta_max, self.qp)
 
     # ----------------------------------------------------------------- evaluation
     def _call(self, fn: FastCall, x0: np.ndarray, U_flat: np.ndarray, kappa: float, n_u: int, sigma: np.ndarray,
@@ -163,34 +166,30 @@ class StructuredRti:
         U_flat = np.asarray(U, dtype=float).reshape(NU, N).ravel(order="F")
         self.linearize(x0, U_flat, kappa, n_u, sigma, ref)
         t_lin = time.perf_counter()
-        Z, dZ, g, dg = self._Z, self.dZ, self.g, self.dg
-
         # Cost: Gauss-Newton on nodes 1..N (its rows include the convex heading-curvature term) and the inputs;
-        # the condenser formed H = J'J + diag(w_u).
-        Jm = self.condense.J.reshape(5 * N, -1)
-        H = self.condense.H
-        np.matmul(Jm.T, self._res, out=self._f)
-        self._f += self._wu * U_flat
+        # the condenser formed H = J'J + diag(w_u), the gradient and the QP's constraints: soft robustified h on
+        # nodes 1..N, hard bound on E[delta_f], box on the inputs.
+        finite = self.condense.qp_data()
         merit0 = float(self._merit[0])
         t_build = time.perf_counter()
-
-        # QP: soft robustified h on nodes 1..N, hard bound on E[delta_f], box on the inputs.
-        delta = Z[1:, 6]
-        dmax = self.vehicle.delta_max
-        if not (np.isfinite(H).all() and np.isfinite(self._f).all() and np.isfinite(dg).all() and np.isfinite(g).all()):
+        if not finite:
             return self._fail(U, "nan", merit0, t0, t_lin, t_build, t_build)
-        qp = self.qp.solve(H, self._f, self._u_lb - U_flat, self._u_ub - U_flat, dg, 1.0 - g, dZ[1:, 6], -dmax - delta, dmax - delta)
+        qp = self.qp.solve_loaded(self.condense.H, self.condense.f)
         t_qp = time.perf_counter()
         exitflag, iters = qp.exitflag, qp.iterations
-        if exitflag < 0 or not np.all(np.isfinite(qp.d)):
+        if exitflag < 0 or not np.isfinite(qp.d).all():
             return self._fail(U, "qp_failure" if exitflag < 0 else "nan", merit0, t0, t_lin, t_build, t_qp, exitflag, iters)
 
         # Backtracking on the merit function with value-only rollouts.
-        dU = qp.d
+        # The inputs other than U are still in place from ``linearize``.
+        dU, U_try = qp.d, self._U_in
         alpha = 1.0
+        merit_out, g_try, var_try, Z_try, Xs_try = self._val
         for _ in range(s.line_search_steps + 1):
-            U_try = U_flat + alpha * dU
-            merit, g_try, var_try, Z_try, Xs_try = self.evaluate(x0, U_try, kappa, n_u, sigma, ref)
+            np.multiply(dU, alpha, out=U_try)
+            U_try += U_flat
+            self._fv()
+            merit = float(merit_out[0])
             if merit <= merit0 or alpha <= 2.0 ** -s.line_search_steps:
                 break
             alpha *= 0.5
