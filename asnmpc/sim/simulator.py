@@ -84,15 +84,8 @@ class SimResult:
 def initial_state(track: Track, s0: float, vehicle: VehicleParams) -> np.ndarray:
     """On the race line at arc length ``s0``, aligned, at the reference speed and acceleration, steering
     at the kinematic angle."""
-    yaw = float(track.at("yaw", s0))
-    kappa = float(track.at("kappa", s0))
-    v = float(track.at("v_ref", s0))
-    return np.array([
-        float(track.at("x", s0)),
-        float(track.at("y", s0)),
-        yaw, v, 0.0, v * kappa, np.arctan(vehicle.wheelbase * kappa),
-        float(track.at("a_ref", s0)),
-    ])
+    x, y, yaw, kappa, v, a = (float(f) for f in track.fields_at(("x", "y", "yaw", "kappa", "v_ref", "a_ref"), s0))
+    return np.array([x, y, yaw, v, 0.0, v * kappa, np.arctan(vehicle.wheelbase * kappa), a])
 
 
 def make_planner(track: Track, settings: SimSettings, n_points: int, dt: float, vehicle: VehicleParams) -> Planner | ArcLengthPlanner:
