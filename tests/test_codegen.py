@@ -189,3 +189,41 @@ def test_native_code_is_cached_per_cpu(monkeypatch, tmp_path):
     (native_a, plain_a), (lib_native_a, lib_plain_a), (native_b, plain_b), (lib_native_b, lib_plain_b) = keys.values()
     assert native_a != native_b and plain_a == plain_b and native_a != plain_a
     assert lib_native_a != lib_native_b and lib_plain_a == lib_plain_b and lib_native_a.is_file() and lib_native_b.is_file()
+
+
+@pytest.mark.parametrize("jacobians", [True, False])
+def test_batched_step_matches_casadis_map(tmp_path, jacobians):
+    """The structure-of-arrays C of the RK4 step (``batch``, via ``samples_step``) against casadi's map of the same
+    step on 10 random samples under one control: the states and the Jacobians to rounding, in the map's layout,
+    also inside an MX graph that uses the states only."""
+    import casadi as ca
+
+    from asnmpc.control.solver.trajectory import samples_step
+
+    vp, n_s = VehicleParams(), 10
+    batched, objects = samples_step(vp, 0.08, n_s, "test_step", jacobians, tmp_path, ["-O3"])
+    mapped, none = samples_step(vp, 0.08, n_s, "test_step_map", jacobians, tmp_path, ["-O3"], enabled=False)
+    assert batched.is_a("External") and objects[0].is_file() and none == [] and not mapped.is_a("External")
+    rng = np.random.default_rng(3)
+    X = np.array([0, 0, 0.1, 20.0, 0.3, 0.2, 0.05, 1.0])[:, None] + rng.normal(size=(8, n_s)) * [[1], [1], [0.1], [2], [0.5], [0.2], [0.05], [1]]
+    u = np.array([1.5, -0.1])
+    got, want = batched(X, u), mapped(X, u)
+    for a, b in zip(got, want):
+        assert a.sparsity() == b.sparsity()
+        assert np.allclose(np.array(a), np.array(b), rtol=1e-13, atol=1e-13)
+    assert np.abs(np.array(got[0]) - X).max() > 0.1  # the states moved
+    if jacobians:
+        assert np.abs(np.array(got[1])).max() > 0.5
+    x_sym = ca.MX.sym("X", 8, n_s)
+    only_states = ca.Function("only_states", [x_sym], [batched(x_sym, u)[0]])
+    assert np.allclose(np.array(only_states(X)), np.array(want[0]), rtol=1e-13, atol=1e-13)
+
+
+def test_batch_source_takes_only_sx_functions():
+    import casadi as ca
+
+    from asnmpc.control.solver.batch import batch_source
+
+    x = ca.MX.sym("x")
+    with pytest.raises(ValueError, match="SX function"):
+        batch_source(ca.Function("f", [x], [x * 2]), 4, "f4")

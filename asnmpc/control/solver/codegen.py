@@ -1,7 +1,8 @@
 """Generate C for a casadi Function (or take a C source of the package), compile it with the system
 compiler once, cache the library.
 
-The cache key hashes the serialised function (or the source), the compiler flags and the casadi version. A library is
+The cache key hashes the serialised function (or the source), the compiler flags and the casadi version; a
+function that calls compiled externals (``batch``) links their cached object files, and its key names them. A library is
 compiled into a temporary file beside its final name and renamed into place, so two processes that
 build at once both end with a whole library. Without a compiler the same function runs interpreted
 (same results, slower), and a warning says so once.
@@ -41,13 +42,18 @@ def compiler() -> str | None:
     return shutil.which(cc)
 
 
-def compiled(f: ca.Function, cache_dir: Path, flags: list[str] | None = None, enabled: bool = True) -> tuple[ca.Function, dict]:
+def compiled(f: ca.Function, cache_dir: Path, flags: list[str] | None = None, enabled: bool = True,
+             objects: list[Path] | None = None) -> tuple[ca.Function, dict]:
     """The compiled ``f`` from the cache (building it at first use), or ``f`` itself as a fallback.
 
-    Returns the function and a record: ``mode`` ("compiled", "interpreted"), ``path``, ``build_s``.
+    ``objects`` (compiled by ``compiled_text``) are linked into the library: the external functions that ``f``
+    calls by name (``trajectory.samples_step``). Returns the function and a record: ``mode`` ("compiled",
+    "interpreted"), ``path``, ``build_s``.
     """
     flags = list(flags if flags is not None else ["-O3"])
-    lib, build_s = _library(f.name(), cache_key(f, flags), lambda tmp: _generate(f, tmp), cache_dir, flags, enabled)
+    objs = [str(o) for o in objects or []]
+    key = cache_key(f, flags) if not objs else hashlib.sha256((cache_key(f, flags) + " ".join(Path(o).name for o in objs)).encode()).hexdigest()[:16]
+    lib, build_s = _library(f.name(), key, lambda tmp: [_generate(f, tmp), *objs], cache_dir, flags, enabled)
     if lib is None:
         return f, {"mode": "interpreted", "path": None, "build_s": 0.0}
     return ca.external(f.name(), str(lib)), {"mode": "compiled", "path": str(lib), "build_s": build_s}
@@ -56,18 +62,30 @@ def compiled(f: ca.Function, cache_dir: Path, flags: list[str] | None = None, en
 def compiled_source(source: Path, cache_dir: Path, flags: list[str], enabled: bool = True) -> Path | None:
     """The shared library built from the C file ``source`` (cached like ``compiled``), or None where it
     cannot be built (no compiler, compilation disabled or failed): the caller falls back to numpy."""
-    text = Path(source).read_text()
+    return compiled_text(Path(source).stem, Path(source).read_text(), cache_dir, flags, enabled)
+
+
+def compiled_text(name: str, text: str, cache_dir: Path, flags: list[str], enabled: bool = True, keep_object: bool = False) -> Path | None:
+    """``compiled_source`` of the C text ``text``, written as ``name``.c. With ``keep_object`` its object file stays
+    beside the library (``object_file``), for ``compiled`` to link into another one without compiling it again."""
     key = hashlib.sha256((text + " ".join(flags) + _native_cpu(flags)).encode()).hexdigest()[:16]
 
-    def write(tmp: Path) -> str:
-        (tmp / Path(source).name).write_text(text)
-        return Path(source).name
+    def write(tmp: Path) -> list[str]:
+        (tmp / f"{name}.c").write_text(text)
+        return [f"{name}.c"]
 
-    return _library(Path(source).stem, key, write, cache_dir, flags, enabled)[0]
+    return _library(name, key, write, cache_dir, flags, enabled, keep_object)[0]
 
 
-def _library(name: str, key: str, write_source, cache_dir: Path, flags: list[str], enabled: bool) -> tuple[Path | None, float]:
-    """(path of the cached library, seconds spent building it now), or (None, 0) to run interpreted."""
+def object_file(lib: Path) -> Path:
+    """The object file that ``compiled_text`` kept beside the library ``lib``."""
+    return Path(lib).with_suffix(".o")
+
+
+def _library(name: str, key: str, write_sources, cache_dir: Path, flags: list[str], enabled: bool,
+             keep_object: bool = False) -> tuple[Path | None, float]:
+    """(path of the cached library, seconds spent building it now), or (None, 0) to run interpreted; with
+    ``keep_object`` the (single) source's object file is cached beside it."""
     if not enabled:
         return None, 0.0
     cc = compiler()
@@ -78,10 +96,10 @@ def _library(name: str, key: str, write_source, cache_dir: Path, flags: list[str
     cache_dir.mkdir(parents=True, exist_ok=True)
     lib = cache_dir / f"{name}_{key}.so"
     build_s = 0.0
-    if not lib.exists():
+    if not lib.exists() or (keep_object and not object_file(lib).exists()):
         t0 = time.perf_counter()
         try:
-            _build(write_source, lib, cc, flags)
+            _build(write_sources, lib, cc, flags, keep_object)
         except (OSError, subprocess.SubprocessError) as e:
             _warn_once(f"compiling {name} failed ({e}): the solver runs interpreted")
             return None, 0.0
@@ -97,11 +115,18 @@ def _generate(f: ca.Function, tmp: Path) -> str:
     return src
 
 
-def _build(write_source, lib: Path, cc: str, flags: list[str]) -> None:
+def _build(write_sources, lib: Path, cc: str, flags: list[str], keep_object: bool = False) -> None:
     with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
-        src = write_source(Path(tmp))
+        sources = write_sources(Path(tmp))
         out = Path(tmp) / lib.name
-        subprocess.run([cc, *flags, "-fPIC", "-shared", src, "-o", out.name, "-lm"], cwd=tmp, check=True, capture_output=True, timeout=1800)
+        run = {"cwd": tmp, "check": True, "capture_output": True, "timeout": 1800}
+        if keep_object:
+            obj = out.with_suffix(".o")
+            subprocess.run([cc, *flags, "-fPIC", "-c", *sources, "-o", obj.name], **run)
+            subprocess.run([cc, *flags, "-fPIC", "-shared", obj.name, "-o", out.name, "-lm"], **run)
+            os.replace(obj, object_file(lib))
+        else:
+            subprocess.run([cc, *flags, "-fPIC", "-shared", *sources, "-o", out.name, "-lm"], **run)
         os.replace(out, lib)
 
 

@@ -89,9 +89,9 @@ class _Problem:
         self.inputs = [self.x0, self.sigma, self.U, self.n_u, self.kappa, self.ref]
         self.names = ["x0", "sigma", "U", "n_u", "kappa", "ref"]
 
-    def trajectory(self, vehicle: VehicleParams, name: str, jacobians: bool):
+    def trajectory(self, vehicle: VehicleParams, name: str, jacobians: bool, step_s: ca.Function | None):
         pce = self.pce
-        f = trajectory_function(vehicle, self.s.Ts, self.N, pce.w if pce else None, pce.A[0] if pce else None, name, jacobians)
+        f = trajectory_function(vehicle, self.s.Ts, self.N, pce.w if pce else None, pce.A[0] if pce else None, name, jacobians, step_s)
         return f(self.x0, self.sigma, self.U, self.n_u)
 
     def residuals(self, Z: ca.MX) -> list[ca.MX]:
@@ -126,7 +126,7 @@ class _Problem:
         return mask
 
 
-def linearization_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | None, name: str) -> ca.Function:
+def linearization_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | None, name: str, step_s: ca.Function | None = None) -> ca.Function:
     """Everything nonlinear of one RTI step at U (see the module docstring); ``pce`` None is the NMPC.
 
     Outputs: the trajectory function's step Jacobians (``As``, ``Bs`` of the samples, ``Az``, ``Bz`` of
@@ -139,7 +139,7 @@ def linearization_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | No
     """
     P = _Problem(vehicle, s, pce)
     N, n_s = P.N, P.n_s
-    outs = P.trajectory(vehicle, f"{name}_traj", True)
+    outs = P.trajectory(vehicle, f"{name}_traj", True, step_s)
     if n_s:
         Xs, As, Bs, Z, Az, Bz = outs
         jac = [As, Bs, Az, Bz]
@@ -180,12 +180,12 @@ def linearization_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | No
     return ca.Function(name, P.inputs, outputs, P.names, names)
 
 
-def merit_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | None, name: str) -> ca.Function:
+def merit_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | None, name: str, step_s: ca.Function | None = None) -> ca.Function:
     """The line search's value-only rollout at U: (merit, g, var_h, Z, Xs); ``Xs`` (8, n_s (N+1)) is
-    empty for the NMPC."""
+    empty for the NMPC. ``step_s``: the samples' value-only step (``trajectory.samples_step``)."""
     P = _Problem(vehicle, s, pce)
     N, n_s = P.N, P.n_s
-    outs = P.trajectory(vehicle, f"{name}_traj", False)
+    outs = P.trajectory(vehicle, f"{name}_traj", False, step_s)
     Xs, Z = outs if n_s else (ca.MX(NX, 0), outs)
     mask = P.first_node_mask()
     g, var_h = [], []

@@ -7,15 +7,20 @@ Outputs (dense, so that callers can bind fixed-size buffers): ``Xs`` (8, n_s (N+
 Jacobians, node-major; ``Z`` (8, N+1) the expected state E[x_k]; ``Az`` (8, 8 N), ``Bz`` (8, 2 N) the
 nominal step Jacobians of E[x] beyond n_u. Samples are propagated only while k < n_u (a casadi
 conditional skips them, leaving them frozen, so nothing past the UPH is computed); from n_u on the
-expectation continues nominally from E[x_{n_u}] = A[0, :] X_{n_u}. The selection uses ``if_else``,
+expectation continues nominally from E[x_{n_u}] = A[0, :] X_{n_u}. The samples' step is compiled C that steps
+all samples at once (``samples_step``, ``batch``) where a compiler is at hand, else casadi's map of the step. The selection uses ``if_else``,
 which stays finite when the unselected branch is not.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 
+from asnmpc.control.solver.batch import batch_source
+from asnmpc.control.solver.codegen import compiled_text, object_file
 from asnmpc.vehicle.model import NU, NX, rk4_step
 from asnmpc.vehicle.params import VehicleParams
 
@@ -58,12 +63,27 @@ def step_only(p: VehicleParams, Ts: float, name: str = "step_val") -> ca.Functio
     return ca.Function(name, [x, u], [rk4_step(x, u, p, Ts), ca.SX.zeros(NX, NX), ca.SX.zeros(NX, NU)], _CSE)
 
 
+def samples_step(p: VehicleParams, Ts: float, n_s: int, name: str, jacobians: bool, cache_dir: Path, flags: list[str],
+                 enabled: bool = True) -> tuple[ca.Function, list[Path]]:
+    """The RK4 step (with its Jacobians, or value-only) of ``n_s`` samples under one shared control, laid out as
+    ``Function.map``'s (dense outputs): compiled from ``batch``'s structure-of-arrays C, returned with its object
+    file, which the calling function's library links; or casadi's map (and no object) where nothing compiles."""
+    step = step_with_jacobians(p, Ts) if jacobians else step_only(p, Ts)
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+    step = ca.Function(step.name(), [x, u], [ca.densify(o) for o in step(x, u)], _CSE)
+    lib = compiled_text(name, batch_source(step, n_s, name, shared=(1,)), cache_dir, flags, enabled, keep_object=True)
+    if lib is None:
+        return step.map("step_s", "serial", n_s, [1], []), []
+    return ca.external(name, str(lib)), [object_file(lib)]
+
+
 def trajectory_function(p: VehicleParams, Ts: float, N: int, w: np.ndarray | None, A0: np.ndarray | None, name: str,
-                        jacobians: bool = True) -> ca.Function:
+                        jacobians: bool = True, step_s: ca.Function | None = None) -> ca.Function:
     """Build the function described in the module docstring; ``w`` (n_s, 3) None means no samples (NMPC).
 
     With ``jacobians=False`` only the states are returned (``Xs``, ``Z``; ``Z`` alone for the NMPC), for
-    the line search's cheap value evaluations.
+    the line search's cheap value evaluations. ``step_s``: the samples' step (``samples_step``; default
+    casadi's map of the step).
     """
     step = step_with_jacobians(p, Ts) if jacobians else step_only(p, Ts)
     x0 = ca.MX.sym("x0", NX)
@@ -86,7 +106,8 @@ def trajectory_function(p: VehicleParams, Ts: float, N: int, w: np.ndarray | Non
         return ca.Function(name, [x0, sigma, U, n_u], outs, ["x0", "sigma", "U", "n_u"], ["Z", "Az", "Bz"])
 
     n_s = w.shape[0]
-    step_s = step.map("step_s", "serial", n_s, [1], [])  # u is shared by all samples
+    if step_s is None:
+        step_s = step.map("step_s", "serial", n_s, [1], [])  # u is shared by all samples
     xs_sym, us_sym = ca.MX.sym("X", NX, n_s), ca.MX.sym("u", NU)
     skip_s = ca.Function("skip_s", [xs_sym, us_sym], [xs_sym, ca.DM.zeros(NX, NX * n_s), ca.DM.zeros(NX, NU * n_s)])
     samples_step = ca.Function.conditional("samples_step", [step_s], skip_s)
