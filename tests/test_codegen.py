@@ -193,16 +193,16 @@ def test_native_code_is_cached_per_cpu(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("jacobians", [True, False])
 def test_batched_step_matches_casadis_map(tmp_path, jacobians):
-    """The structure-of-arrays C of the RK4 step (``batch``, via ``samples_step``) against casadi's map of the same
+    """The structure-of-arrays C of the RK4 step (``batch``, via ``batched_step``) against casadi's map of the same
     step on 10 random samples under one control: the states and the Jacobians to rounding, in the map's layout,
     also inside an MX graph that uses the states only."""
     import casadi as ca
 
-    from asnmpc.control.solver.trajectory import samples_step
+    from asnmpc.control.solver.trajectory import batched_step
 
     vp, n_s = VehicleParams(), 10
-    batched, objects = samples_step(vp, 0.08, n_s, "test_step", jacobians, tmp_path, ["-O3"])
-    mapped, none = samples_step(vp, 0.08, n_s, "test_step_map", jacobians, tmp_path, ["-O3"], enabled=False)
+    batched, objects = batched_step(vp, 0.08, n_s, "test_step", jacobians, tmp_path, ["-O3"])
+    mapped, none = batched_step(vp, 0.08, n_s, "test_step_map", jacobians, tmp_path, ["-O3"], enabled=False)
     assert batched.is_a("External") and objects[0].is_file() and none == [] and not mapped.is_a("External")
     rng = np.random.default_rng(3)
     X = np.array([0, 0, 0.1, 20.0, 0.3, 0.2, 0.05, 1.0])[:, None] + rng.normal(size=(8, n_s)) * [[1], [1], [0.1], [2], [0.5], [0.2], [0.05], [1]]

@@ -47,7 +47,7 @@ def compiled(f: ca.Function, cache_dir: Path, flags: list[str] | None = None, en
     """The compiled ``f`` from the cache (building it at first use), or ``f`` itself as a fallback.
 
     ``objects`` (compiled by ``compiled_text``) are linked into the library: the external functions that ``f``
-    calls by name (``trajectory.samples_step``). Returns the function and a record: ``mode`` ("compiled",
+    calls by name (``trajectory.batched_step``). Returns the function and a record: ``mode`` ("compiled",
     "interpreted"), ``path``, ``build_s``.
     """
     flags = list(flags if flags is not None else ["-O3"])

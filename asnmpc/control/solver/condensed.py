@@ -182,7 +182,7 @@ def linearization_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | No
 
 def merit_function(vehicle: VehicleParams, s: MpcSettings, pce: Pce | None, name: str, step_s: ca.Function | None = None) -> ca.Function:
     """The line search's value-only rollout at U: (merit, g, var_h, Z, Xs); ``Xs`` (8, n_s (N+1)) is
-    empty for the NMPC. ``step_s``: the samples' value-only step (``trajectory.samples_step``)."""
+    empty for the NMPC. ``step_s``: the samples' value-only step (``trajectory.batched_step``)."""
     P = _Problem(vehicle, s, pce)
     N, n_s = P.N, P.n_s
     outs = P.trajectory(vehicle, f"{name}_traj", False, step_s)

@@ -27,7 +27,7 @@ from asnmpc.control.solver.codegen import compiled
 from asnmpc.control.solver.condense import Condenser
 from asnmpc.control.solver.condensed import input_weights, linearization_function, merit_function, sqrt_output_weights
 from asnmpc.control.solver.qp import SoftQp
-from asnmpc.control.solver.trajectory import chain_rows, samples_step
+from asnmpc.control.solver.trajectory import batched_step, chain_rows
 from asnmpc.fastcall import FastCall
 from asnmpc.vehicle.model import NU, NX
 from asnmpc.vehicle.params import VehicleParams
@@ -86,8 +86,8 @@ class StructuredRti:
         n_s = s.n_samples if stochastic else 0
         kind = "snmpc" if stochastic else "nmpc"
         t0 = time.perf_counter()
-        # The samples' steps as structure-of-arrays C (``batch``), compiled into each function's library.
-        steps = [samples_step(vehicle, s.Ts, n_s, f"{kind}_step{'_jac' if jac else ''}_s{n_s}", jac, cache_dir, s.cflags, s.compile)
+        # The samples' steps as structure-of-arrays C (``batch``), linked into each function's library.
+        steps = [batched_step(vehicle, s.Ts, n_s, f"{kind}_step{'_jac' if jac else ''}_s{n_s}", jac, cache_dir, s.cflags, s.compile)
                  if stochastic else (None, []) for jac in (True, False)]
         F, self.build = compiled(linearization_function(vehicle, s, self.pce, f"{kind}_lin_n{N}_s{n_s}", steps[0][0]), cache_dir, s.cflags,
                                  s.compile, steps[0][1])

@@ -7,13 +7,14 @@ Outputs (dense, so that callers can bind fixed-size buffers): ``Xs`` (8, n_s (N+
 Jacobians, node-major; ``Z`` (8, N+1) the expected state E[x_k]; ``Az`` (8, 8 N), ``Bz`` (8, 2 N) the
 nominal step Jacobians of E[x] beyond n_u. Samples are propagated only while k < n_u (a casadi
 conditional skips them, leaving them frozen, so nothing past the UPH is computed); from n_u on the
-expectation continues nominally from E[x_{n_u}] = A[0, :] X_{n_u}. The samples' step is compiled C that steps
-all samples at once (``samples_step``, ``batch``) where a compiler is at hand, else casadi's map of the step. The selection uses ``if_else``,
-which stays finite when the unselected branch is not.
+expectation continues nominally from E[x_{n_u}] = A[0, :] X_{n_u}. The selection uses ``if_else``,
+which stays finite when the unselected branch is not. The samples' step is compiled C that steps all samples
+at once (``batched_step``, ``batch``) where a compiler is at hand, else casadi's map of the step.
 """
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import casadi as ca
@@ -63,7 +64,7 @@ def step_only(p: VehicleParams, Ts: float, name: str = "step_val") -> ca.Functio
     return ca.Function(name, [x, u], [rk4_step(x, u, p, Ts), ca.SX.zeros(NX, NX), ca.SX.zeros(NX, NU)], _CSE)
 
 
-def samples_step(p: VehicleParams, Ts: float, n_s: int, name: str, jacobians: bool, cache_dir: Path, flags: list[str],
+def batched_step(p: VehicleParams, Ts: float, n_s: int, name: str, jacobians: bool, cache_dir: Path, flags: list[str],
                  enabled: bool = True) -> tuple[ca.Function, list[Path]]:
     """The RK4 step (with its Jacobians, or value-only) of ``n_s`` samples under one shared control, laid out as
     ``Function.map``'s (dense outputs): compiled from ``batch``'s structure-of-arrays C, returned with its object
@@ -71,6 +72,7 @@ def samples_step(p: VehicleParams, Ts: float, n_s: int, name: str, jacobians: bo
     step = step_with_jacobians(p, Ts) if jacobians else step_only(p, Ts)
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
     step = ca.Function(step.name(), [x, u], [ca.densify(o) for o in step(x, u)], _CSE)
+    name = f"{name}_{hashlib.sha256(step.serialize().encode()).hexdigest()[:8]}"  # another vehicle, another symbol
     lib = compiled_text(name, batch_source(step, n_s, name, shared=(1,)), cache_dir, flags, enabled, keep_object=True)
     if lib is None:
         return step.map("step_s", "serial", n_s, [1], []), []
@@ -82,7 +84,7 @@ def trajectory_function(p: VehicleParams, Ts: float, N: int, w: np.ndarray | Non
     """Build the function described in the module docstring; ``w`` (n_s, 3) None means no samples (NMPC).
 
     With ``jacobians=False`` only the states are returned (``Xs``, ``Z``; ``Z`` alone for the NMPC), for
-    the line search's cheap value evaluations. ``step_s``: the samples' step (``samples_step``; default
+    the line search's cheap value evaluations. ``step_s``: the samples' step (``batched_step``; default
     casadi's map of the step).
     """
     step = step_with_jacobians(p, Ts) if jacobians else step_only(p, Ts)
