@@ -1,0 +1,17 @@
+- adapt=both
+- controller=snmpc
+- disturbance=paper
+- ppo.total_steps=100000
+- ppo.init_policy=both
+- rl.assumption_factor=[0.25,3]
+- rl.assumption_redraw=period
+- estimator=innovation
+- rl.observe_estimate=true
+- ppo.eval_every=4096
+- ppo.checkpoint_every=2048
+- ppo.eval_episodes=6
+- ppo.eval_scenarios=[inaccurate,inaccurate-low,inaccurate-high]
+- ppo.eval_violation_penalty_m=0.1
+- ppo.eval_infeasible_penalty_m=0.3
+- ppo.learning_rate=0.0002
+- tag=robust-lr
