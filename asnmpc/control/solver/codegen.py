@@ -2,9 +2,9 @@
 compiler once, cache the library.
 
 The cache key hashes the serialised function (or the source), the compiler flags and the casadi version; a
-function that calls compiled externals (``batch``) links their cached object files, and its key names them. A library is
-compiled into a temporary file beside its final name and renamed into place, so two processes that
-build at once both end with a whole library. Without a compiler the same function runs interpreted
+function that calls compiled externals (``batch``) links their cached object files, and its key names them.
+A library is compiled into a temporary file beside its final name and renamed into place, so two processes
+that build at once both end with a whole library. Without a compiler the same function runs interpreted
 (same results, slower), and a warning says so once.
 """
 
