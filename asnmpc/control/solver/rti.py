@@ -79,7 +79,6 @@ class StructuredRti:
 
     def __init__(self, vehicle: VehicleParams, settings: MpcSettings, cache_dir: Path, stochastic: bool = True) -> None:
         s = self.s = settings
-        self.vehicle = vehicle
         self.stochastic = stochastic
         N = s.N
         self.pce = Pce.build(s.n_samples, 3, s.pce_degree, s.pce_points) if stochastic else None
@@ -108,7 +107,6 @@ class StructuredRti:
         self.build["load_s"] = time.perf_counter() - t0
         self.build["condense"] = self.condense.mode
         nv = NU * N
-        self._wu = self.condense.wu
         self._u_lb = np.tile([vehicle.jerk_min, -vehicle.omega_max], N)
         self._u_ub = np.tile([vehicle.jerk_max, vehicle.omega_max], N)
         self._tan_sideslip = float(np.tan(s.sideslip_max_rad))
