@@ -64,6 +64,22 @@ def test_local_search_finds_what_a_search_of_the_whole_lap_finds(oval):
         assert (a.s, a.e_lat, a.index) == (b.s, b.e_lat, b.index)
 
 
+def test_the_foot_points_segment_gives_the_fields_at_its_arc_length(oval):
+    """A projection's segment and its distance along it locate its arc length, and ``fields_on_segment`` there
+    gives ``fields_at`` of that arc length (to rounding: the one takes s - s_i as the distance, the other the distance)."""
+    proj = Projector(oval)
+    nx, ny = oval.normals()
+    rng = np.random.default_rng(3)
+    names = ("w_left", "w_right", "x", "v_ref")
+    for s in rng.uniform(0.0, oval.length, 300):
+        i = int(np.searchsorted(oval.s, s, side="right")) - 1
+        off = rng.uniform(-4, 4)
+        p = proj.project(float(oval.at("x", s)) + off * nx[i], float(oval.at("y", s)) + off * ny[i])
+        assert 0.0 <= p.along <= oval.ds[p.index]
+        assert p.s == pytest.approx((oval.s[p.index] + p.along) % oval.length, abs=1e-9)
+        assert np.allclose(oval.fields_on_segment(names, p.index, p.along), oval.fields_at(names, p.s), rtol=0, atol=1e-9)
+
+
 def test_window_is_spaced_in_time_and_yaw_continuous(circle):
     planner = Planner(circle, n_points=39, dt=0.08)
     w = planner.window(0.0, 0.0, 4 * np.pi + 0.01)  # the vehicle's yaw after two laps

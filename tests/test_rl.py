@@ -58,8 +58,9 @@ def test_reward_is_exp_of_max_lateral_deviation_without_trouble():
     env = _env("disturbance=none")
     env.reset(seed=0)
     obs, r, term, trunc, info = env.step(np.array([4, 10]))
-    seg = env.loop.log(0, env.loop.k)
+    seg = env.loop.log(0, env.loop.k)  # the DataFrame, against the env's reading of the loop's own columns
     assert not info["infeasible"] and not info["violated"]
+    assert info["max_abs_e_lat_m"] == np.abs(seg["e_lat"]).max()
     assert r == pytest.approx(np.exp(-np.abs(seg["e_lat"]).max() / 1.0))
     assert obs[5] == pytest.approx(np.float32(np.abs(seg["e_lat"]).max() / 2.0))
 
@@ -67,25 +68,25 @@ def test_reward_is_exp_of_max_lateral_deviation_without_trouble():
 def test_reward_cases_from_the_interval(monkeypatch):
     env = _env("disturbance=none", "rl.truncate_on_infeasible=false")
     env.reset(seed=0)
-    original = env.loop.log
+    original = env.loop.series
 
     def patched(status=None, h=None):
-        def log(a, b):
-            seg = original(a, b)
-            if status is not None:
-                seg.loc[seg.index[3], "status"] = status
-            if h is not None:
-                seg.loc[seg.index[5], "h"] = h
-            return seg
-        return log
+        def series(name, a, b):
+            col = original(name, a, b).copy()
+            if name == "status" and status is not None:
+                col[3] = status
+            if name == "h" and h is not None:
+                col[5] = h
+            return col
+        return series
 
-    monkeypatch.setattr(env.loop, "log", patched(status="infeasible"))
+    monkeypatch.setattr(env.loop, "series", patched(status="infeasible"))
     _, r, _, trunc, info = env.step(np.array([4, 10]))
     assert r == -1.0 and info["infeasible"] and not trunc
-    monkeypatch.setattr(env.loop, "log", patched(h=1.5))
+    monkeypatch.setattr(env.loop, "series", patched(h=1.5))
     _, r, _, _, info = env.step(np.array([4, 10]))
     assert r == 0.0 and info["violated"]
-    monkeypatch.setattr(env.loop, "log", patched(status="qp_failure", h=1.5))
+    monkeypatch.setattr(env.loop, "series", patched(status="qp_failure", h=1.5))
     _, r, _, _, _ = env.step(np.array([4, 10]))
     assert r == -1.0  # infeasibility outranks a violation
 
@@ -93,14 +94,15 @@ def test_reward_cases_from_the_interval(monkeypatch):
 def test_truncation_at_the_first_infeasible_interval(monkeypatch):
     env = _env("disturbance=none")
     env.reset(seed=0)
-    original = env.loop.log
+    original = env.loop.series
 
-    def log(a, b):
-        seg = original(a, b)
-        seg.loc[seg.index[0], "status"] = "nan"
-        return seg
+    def series(name, a, b):
+        col = original(name, a, b).copy()
+        if name == "status":
+            col[0] = "nan"
+        return col
 
-    monkeypatch.setattr(env.loop, "log", log)
+    monkeypatch.setattr(env.loop, "series", series)
     _, r, term, trunc, _ = env.step(np.array([4, 10]))
     assert trunc and not term and r == -1.0
 

@@ -149,12 +149,13 @@ class AsnmpcEnv(gym.Env):
         self.mpc.set_params(kappa=kappa, n_u=n_u)
         k0 = self.loop.k
         self.loop.advance(self.n_switch)
-        seg = self.loop.log(k0, self.loop.k)
-        stop = self.loop.stop_reason
-        max_e_lat = float(np.abs(seg["e_lat"]).max()) if len(seg) else 0.0
-        max_e_v = float(np.abs(seg["e_v"]).max()) if len(seg) else 0.0
-        infeasible = bool((seg["status"] != "ok").any())
-        violated = bool((seg["h"] > 1.0 + self.loop.cfg.h_tolerance).any()) or stop == "off_track"
+        loop, k1 = self.loop, self.loop.k
+        stop = loop.stop_reason
+        # fmax skips NaN, as pandas' max did
+        max_e_lat = float(np.fmax.reduce(np.abs(loop.series("e_lat", k0, k1)))) if k1 > k0 else 0.0
+        max_e_v = float(np.fmax.reduce(np.abs(loop.series("e_v", k0, k1)))) if k1 > k0 else 0.0
+        infeasible = bool((loop.series("status", k0, k1) != "ok").any())
+        violated = bool((loop.series("h", k0, k1) > 1.0 + loop.cfg.h_tolerance).any()) or stop == "off_track"
         A = self.settings.reward_A
         reward = -A if infeasible else (0.0 if violated else A * float(np.exp(-max_e_lat / self.settings.sigma_lat_m)))
         self._last = np.array([max_e_lat, max_e_v, float(infeasible), float(violated)])

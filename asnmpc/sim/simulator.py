@@ -248,7 +248,7 @@ class ClosedLoop:
                 if cfg.stop_at_lap:
                     self.stop_reason = "lap"
                     break
-            w_l, w_r = track.fields_at(("w_left", "w_right"), proj.s)
+            w_l, w_r = track.fields_on_segment(("w_left", "w_right"), proj.index, proj.along)
             if proj.e_lat > w_l + cfg.off_track_margin_m or proj.e_lat < -(w_r + cfg.off_track_margin_m):
                 self.stop_reason = "off_track"
                 break
@@ -273,6 +273,11 @@ class ClosedLoop:
         v_true = np.hypot(x[:, 3], x[:, 4])
         cols["e_v"][start:stop] = v_true - self.track.at("v_ref", cols["s"][start:stop])
         cols["h"][start:stop] = self.ggv.h(cols["a_applied"][start:stop], x[:, 3] * x[:, 5], v_true)
+
+    def series(self, name: str, start: int, stop: int) -> np.ndarray:
+        """One logged column (a name of ``SERIES``, or ``status``) over the steps ``start:stop``, without building
+        ``log``'s DataFrame (a view: the next ``reset`` overwrites it)."""
+        return self._status[start:stop] if name == "status" else self._cols[name][start:stop]
 
     def log(self, start: int = 0, stop: int | None = None) -> pd.DataFrame:
         """The logged steps ``start:stop`` as a DataFrame."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,11 +12,13 @@ from asnmpc.track.track import Track
 
 @dataclass
 class Projection:
-    """Foot point on the race line: arc length ``s`` (m, in [0, L)), signed ``e_lat`` (m, left positive)."""
+    """Foot point on the race line: arc length ``s`` (m, in [0, L)), signed ``e_lat`` (m, left positive), on segment
+    ``index`` (from point ``index`` to the next) at ``along`` (m) from its start."""
 
     s: float
     e_lat: float
     index: int
+    along: float
 
 
 class Projector:
@@ -34,6 +37,7 @@ class Projector:
         self._n = n
         self._tx = np.roll(track.x, -1) - track.x
         self._ty = np.roll(track.y, -1) - track.y
+        self._ds2 = track.ds * track.ds
 
     def reset(self) -> None:
         self._last = None
@@ -46,14 +50,16 @@ class Projector:
         # Segment i runs from point i to point i+1; clamp the foot parameter to [0, 1].
         dxp = px - t.x[idx]
         dyp = py - t.y[idx]
-        tx, ty, ds = self._tx[idx], self._ty[idx], t.ds[idx]
-        lam = np.clip((dxp * tx + dyp * ty) / (ds * ds), 0.0, 1.0)
+        tx, ty = self._tx[idx], self._ty[idx]
+        lam = (dxp * tx + dyp * ty) / self._ds2[idx]
+        np.maximum(lam, 0.0, out=lam)
+        np.minimum(lam, 1.0, out=lam)
         ex = dxp - lam * tx
         ey = dyp - lam * ty
         k = int(np.argmin(ex * ex + ey * ey))
         i = lo + k if isinstance(idx, slice) else int(idx[k])
         self._last = i
-        side = np.sign(tx[k] * dyp[k] - ty[k] * dxp[k])
-        e_lat = side * np.sqrt(ex[k] ** 2 + ey[k] ** 2)
-        s = (t.s[i] + lam[k] * ds[k]) % t.length
-        return Projection(s=float(s), e_lat=float(e_lat), index=i)
+        cross = float(tx[k] * dyp[k] - ty[k] * dxp[k])
+        e_lat = math.copysign(math.sqrt(float(ex[k]) ** 2 + float(ey[k]) ** 2), cross) if cross else 0.0
+        along = float(lam[k] * t.ds[i])
+        return Projection(s=(float(t.s[i]) + along) % t.length, e_lat=e_lat, index=i, along=along)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -30,7 +31,7 @@ def window_at(track: Track, s: np.ndarray, psi: float, dt: float, v: np.ndarray 
         x, y, yaw, v = track.fields_at(("x", "y", "yaw", "v_ref"), s)
     else:
         x, y, yaw = track.fields_at(("x", "y", "yaw"), s)
-    yaw += 2 * np.pi * np.round((psi - yaw[0]) / (2 * np.pi))
+    yaw += 2 * math.pi * round((psi - float(yaw[0])) / (2 * math.pi))
     return ReferenceWindow(x=x, y=y, yaw=yaw, v=v, s=s, dt=dt)
 
 
@@ -69,7 +70,7 @@ class ArcLengthPlanner:
             s_proj = self.projector.project(x_pos, y_pos).s
         i = int(np.searchsorted(t.s, s_proj, side="right")) - 1
         j = (i + 1) % n
-        i0 = i if np.hypot(t.x[i] - x_pos, t.y[i] - y_pos) <= np.hypot(t.x[j] - x_pos, t.y[j] - y_pos) else i + 1
+        i0 = i if math.hypot(t.x[i] - x_pos, t.y[i] - y_pos) <= math.hypot(t.x[j] - x_pos, t.y[j] - y_pos) else i + 1
         # First point (counted on from i0, across laps) whose time from i0 exceeds T_p.
         t0 = self._t_pts[i0 % n] + (i0 // n) * self._T
         i_end = int(np.searchsorted(self._t_ext, t0 + self.horizon_s, side="right"))

@@ -88,6 +88,16 @@ class Track:
             out += offset[:, None] * laps
         return out.reshape(k, *shape)
 
+    def fields_on_segment(self, names: tuple[str, ...], i: int, d: float) -> np.ndarray:
+        """``fields_at`` of the point ``d`` (m, 0 <= d <= ds[i]) along segment ``i`` (from point i to point i + 1
+        of the closed line), where the caller knows the segment already (a projection's foot point): (len(names),)."""
+        table = self._closed.get(names)
+        if table is None:
+            table = self._closed[names] = self._table(names)
+        at_i = table[1][:, i]  # slopes, then values
+        k = len(names)
+        return at_i[:k] * d + at_i[k:]
+
     def _table(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The fields ``names`` over the closed lap, one point past its end (s = L, then the first segment again),
         so that s = L finds a segment: (s (n+2), their slopes and values stacked (2k, n+2), per-lap offsets (k) or None)."""
