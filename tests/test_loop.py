@@ -148,6 +148,27 @@ def test_arc_length_window_wraps_across_the_start_line():
     assert np.allclose(np.diff(w.s), np.diff(w.s)[0])
 
 
+def test_a_kept_arc_length_window_is_the_window_computed_afresh():
+    """Along two laps in small steps, with the heading on its branch or one turn off (and back), a planner
+    that hands out its kept window gives, bit for bit, what a new planner computes; its arrays are read-only."""
+    track = _stadium(20.0)
+    kept = ArcLengthPlanner(track, 39, 0.08)
+    rng = np.random.default_rng(5)
+    reused = 0
+    previous = None
+    for s in np.arange(0.0, 2 * track.length, 0.35):
+        x, y, yaw = (float(f) for f in track.fields_at(("x", "y", "yaw"), s))
+        psi = yaw + 2 * np.pi * rng.choice([0, 0, 0, 1, -1]) + rng.uniform(-0.3, 0.3)
+        a = kept.window(x, y, psi, s_proj=s % track.length)
+        b = ArcLengthPlanner(track, 39, 0.08).window(x, y, psi, s_proj=s % track.length)
+        for name in ("x", "y", "yaw", "v", "s"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+            assert not getattr(a, name).flags.writeable
+        reused += a is previous
+        previous = a
+    assert reused > 0  # the test saw kept windows handed out again
+
+
 def test_noise_reaches_the_controller_only(lib, ggv, vehicle):
     """With a controller that ignores its input, the true trajectory is the same bit for bit with and
     without noise, while the measurement differs."""

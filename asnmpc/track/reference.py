@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,16 +24,29 @@ class ReferenceWindow:
     s: np.ndarray
     dt: float
 
+    def turns_to(self, psi: float) -> int:
+        """The whole turns k that bring the first yaw to within pi of ``psi`` (rad)."""
+        return round((psi - float(self.yaw[0])) / (2 * math.pi))
 
-def window_at(track: Track, s: np.ndarray, psi: float, dt: float, v: np.ndarray | None = None) -> ReferenceWindow:
-    """The race line at arc lengths ``s`` (m) with speeds ``v`` (m/s; None: the line's v_ref); the yaw is
-    shifted by 2 pi k to within pi of ``psi``."""
+    def turned(self, k: int) -> ReferenceWindow:
+        """The window with its yaw shifted by 2 pi ``k`` (itself for k = 0)."""
+        return self if k == 0 else dataclasses.replace(self, yaw=self.yaw + 2 * math.pi * k)
+
+
+def line_window(track: Track, s: np.ndarray, dt: float, v: np.ndarray | None = None) -> ReferenceWindow:
+    """The race line at arc lengths ``s`` (m) with speeds ``v`` (m/s; None: the line's v_ref), its yaw unwrapped
+    along the line (``Track.fields_at``)."""
     if v is None:
         x, y, yaw, v = track.fields_at(("x", "y", "yaw", "v_ref"), s)
     else:
         x, y, yaw = track.fields_at(("x", "y", "yaw"), s)
-    yaw += 2 * math.pi * round((psi - float(yaw[0])) / (2 * math.pi))
     return ReferenceWindow(x=x, y=y, yaw=yaw, v=v, s=s, dt=dt)
+
+
+def window_at(track: Track, s: np.ndarray, psi: float, dt: float, v: np.ndarray | None = None) -> ReferenceWindow:
+    """``line_window`` with the yaw shifted by 2 pi k to within pi of ``psi``."""
+    w = line_window(track, s, dt, v)
+    return w.turned(w.turns_to(psi))
 
 
 class ArcLengthPlanner:
@@ -43,6 +57,10 @@ class ArcLengthPlanner:
     The points are not spaced in time: braking into a corner the window's far end lies where the car
     would be at v_ref, while the middle points sit behind the time-correct positions. The elapsed time
     sums ds_i / v_ref,i over the line's own points (rectangle rule, as a walk over the points does).
+
+    Both ends are line points, so the window changes only when one of them does (on a line sampled every
+    metre, in about a third of the 0.02 s steps): the last window is kept (read-only) and returned again
+    while its ends and its yaw's turns stay.
     """
 
     def __init__(self, track: Track, n_points: int, dt: float) -> None:
@@ -57,6 +75,9 @@ class ArcLengthPlanner:
         laps = int(np.ceil(self.horizon_s / self._T)) + 1  # the window may run over the start line, even twice
         self._t_ext = np.concatenate([self._t_pts[:-1] + k * self._T for k in range(laps + 1)])
         self._s_ext = np.concatenate([track.s + k * track.length for k in range(laps + 1)])
+        self._key: tuple[int, int] | None = None
+        self._line: ReferenceWindow | None = None  # the window of the ends ``_key``, its yaw along the line
+        self._last: tuple[int, ReferenceWindow] | None = None  # its last turns and the window turned by them
 
     def reset(self) -> None:
         self.projector.reset()
@@ -74,9 +95,21 @@ class ArcLengthPlanner:
         # First point (counted on from i0, across laps) whose time from i0 exceeds T_p.
         t0 = self._t_pts[i0 % n] + (i0 // n) * self._T
         i_end = int(np.searchsorted(self._t_ext, t0 + self.horizon_s, side="right"))
-        s_start, s_end = self._s_ext[i0], self._s_ext[i_end]
-        s = s_start + (s_end - s_start) * self._frac
-        return window_at(t, s, psi, self.dt)
+        if self._key != (i0, i_end):
+            s_start, s_end = self._s_ext[i0], self._s_ext[i_end]
+            self._line = _read_only(line_window(t, s_start + (s_end - s_start) * self._frac, self.dt))
+            self._key, self._last = (i0, i_end), None
+        k = self._line.turns_to(psi)
+        if self._last is None or self._last[0] != k:
+            self._last = (k, _read_only(self._line.turned(k)))
+        return self._last[1]
+
+
+def _read_only(w: ReferenceWindow) -> ReferenceWindow:
+    """``w`` with its arrays made read-only (a window handed out again must not be changed by its users)."""
+    for a in (w.x, w.y, w.yaw, w.v, w.s):
+        a.flags.writeable = False
+    return w
 
 
 class Planner:
