@@ -92,7 +92,7 @@ class Mpc:
                 "kappa": self.kappa,
                 "n_u": float(self.n_u),
                 "max_slack": r.max_slack,
-                "g_max": float(np.max(r.g)) if r.g.size else 0.0,
+                "g_max": float(r.g.max()) if r.g.size else 0.0,
                 "alpha": r.alpha,
                 "cost": r.cost,
                 "eval_ms": r.eval_ms,

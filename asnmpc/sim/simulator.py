@@ -256,7 +256,7 @@ class ClosedLoop:
             self._step.args[1][:] = u_plant
             self._step()
             self.x = self._step.res[0].copy()
-            if not np.all(np.isfinite(self.x)):
+            if not np.isfinite(self.x).all():
                 self.stop_reason = "nan"
                 break
             if self.k >= total:

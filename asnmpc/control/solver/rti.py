@@ -68,7 +68,7 @@ class RtiResult:
 
     @property
     def max_slack(self) -> float:
-        return float(np.max(self.slack)) if self.slack.size else 0.0
+        return float(self.slack.max()) if self.slack.size else 0.0
 
 
 class StructuredRti:
