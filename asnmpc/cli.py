@@ -218,10 +218,11 @@ def eval_(
               "max |e_lat| [m]": f"{r.max_abs_e_lat_m:.3f}{half(r.max_abs_e_lat_m_ci95)}", "violations": r.constraint_violations,
               "infeasible calls": r.infeasible_calls, "laps": r.laps_completed, "early stops": r.early_stops,
               f"gain over {reference} [%]": with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi),
-              "violations difference": with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi)}
+              "violations difference": with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi),
+              "verdict": r.verdict}
              for r in summary.itertuples()]
     console.print(_table(f"eval: mean over seeds (± 95 % half-width); paired by seed against {reference}: the gain in max |e_lat| "
-                         "and the difference in true-h violations per run, with their 95 % intervals", shown))
+                         "and the difference in true-h violations per run, with their 95 % intervals, and the verdict on both", shown))
     if (folder / "recovery.csv").is_file():
         import pandas as pd
 

@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 from cli_run import run_cli
 
-from asnmpc.analysis.tables import paired_bootstrap, summarize
+from asnmpc.analysis.tables import paired_bootstrap, summarize, verdict
 from asnmpc.sim.metrics import summarize as run_summary
 
 FAST = ["sim.duration_s=4"]
@@ -84,10 +84,30 @@ def test_summary_gain_is_paired_by_seed():
     assert sm.loc["asnmpc", "violations_diff"] == pytest.approx(2.5)  # (1 + 4) / 2 more per run
     assert (sm.loc["asnmpc", "violations_diff_ci_lo"], sm.loc["asnmpc", "violations_diff_ci_hi"]) == pytest.approx((1.0, 4.0))
     assert np.isnan(sm.loc["ssnmpc", "improvement_max_e_lat_pct"]) and np.isnan(sm.loc["ssnmpc", "violations_diff"])
+    assert (sm.loc["asnmpc", "verdict"], sm.loc["ssnmpc", "verdict"]) == ("trade-off", "")  # closer, but more violations
     # Against another reference the same pairs give the opposite difference and the gain of its means.
     sm = summarize(runs, reference="asnmpc").set_index("controller")
     assert sm.loc["ssnmpc", "improvement_max_e_lat_pct"] == pytest.approx(-100.0) and sm.loc["ssnmpc", "violations_diff"] == pytest.approx(-2.5)
     assert set(sm["reference"]) == {"asnmpc"} and np.isnan(sm.loc["asnmpc", "improvement_max_e_lat_pct"])
+
+
+@pytest.mark.parametrize("tracking", [1, 0, -1])
+@pytest.mark.parametrize("constraints", [1, 0, -1])
+def test_the_verdict_on_both_axes(tracking, constraints):
+    """Each of the nine cases, an axis better (+1), worse (-1) or its interval around zero (0), drawn as random
+    intervals: the gain's interval above zero is better, the violations difference's below zero is."""
+    expected = {(1, 1): "better", (1, 0): "better", (0, 1): "better", (0, 0): "no difference", (-1, -1): "worse",
+                (-1, 0): "worse", (0, -1): "worse", (1, -1): "trade-off", (-1, 1): "trade-off"}[(tracking, constraints)]
+    rng = np.random.default_rng(tracking * 3 + constraints + 4)
+
+    def interval(sign: int) -> tuple[float, float]:
+        lo, hi = np.sort(rng.uniform(0.01, 20.0, 2))
+        return (lo, hi) if sign > 0 else (-hi, -lo) if sign < 0 else (-lo, hi)
+
+    for _ in range(20):
+        gain, diff = interval(tracking), interval(-constraints)
+        assert verdict(*gain, *diff) == expected
+    assert verdict(np.nan, np.nan, *diff) == ""
 
 
 def test_paired_difference_interval_holds_the_mean_difference():

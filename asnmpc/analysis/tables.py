@@ -77,6 +77,23 @@ def paired_difference(base: np.ndarray, other: np.ndarray, n: int = 5000, seed: 
     return _paired(base, other, _difference, n, seed)
 
 
+def verdict(gain_lo: float, gain_hi: float, diff_lo: float, diff_hi: float) -> str:
+    """A controller against the reference on both axes at once, from the paired 95 % intervals of its gain in
+    max |e_lat| (%, positive: it tracks closer) and of its difference in true-h violations per run (negative:
+    fewer). An axis counts where its interval excludes zero. ``better``: better on one axis and worse on none;
+    ``worse``: the reverse; ``trade-off``: better on one, worse on the other; ``no difference``: neither.
+    Empty without intervals (the reference itself, one seed)."""
+    if np.isnan([gain_lo, gain_hi, diff_lo, diff_hi]).any():
+        return ""
+    tracking = int(gain_lo > 0) - int(gain_hi < 0)
+    constraints = int(diff_hi < 0) - int(diff_lo > 0)
+    if tracking * constraints < 0:
+        return "trade-off"
+    if tracking + constraints > 0:
+        return "better"
+    return "worse" if tracking + constraints < 0 else "no difference"
+
+
 def with_interval(value: float, lo: float, hi: float, spec: str = ".1f", unit: str = "") -> str:
     """``value unit [lo, hi]`` in ``spec``; empty for no value (nan), no interval for one seed."""
     if np.isnan(value):
@@ -86,8 +103,8 @@ def with_interval(value: float, lo: float, hi: float, spec: str = ".1f", unit: s
 
 def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
     """Aggregate per (controller, scenario, track): mean and CI of each metric, completed laps, stops,
-    and, paired by seed against ``reference`` (seeds both have), the improvement in max |e_lat| (%) and
-    the difference in true-h violations per run (this controller's minus the reference's)."""
+    and, paired by seed against ``reference`` (seeds both have), the improvement in max |e_lat| (%), the
+    difference in true-h violations per run (this controller's minus the reference's) and their ``verdict``."""
     out = []
     for (c, sc, tr), g in runs.groupby(["controller", "scenario", "track"], sort=True):
         row = {"controller": c, "scenario": sc, "track": tr, "seeds": len(g), "reference": reference}
@@ -105,6 +122,7 @@ def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
             diff = paired_difference(paired["constraint_violations_ref"].to_numpy(), paired["constraint_violations"].to_numpy())
         row.update(zip(("improvement_max_e_lat_pct", "improvement_ci_lo", "improvement_ci_hi"), gain))
         row.update(zip(("violations_diff", "violations_diff_ci_lo", "violations_diff_ci_hi"), diff))
+        row["verdict"] = verdict(gain[1], gain[2], diff[1], diff[2])
         out.append(row)
     return pd.DataFrame(out)
 
