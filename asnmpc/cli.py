@@ -135,11 +135,12 @@ def tracks_generate(
 def agents_ship(
     run: Path = typer.Argument(..., help="A training run folder (runs/train/<folder>)."),
     name: str = typer.Option(..., "--name", help="The agent's name: both, kappa, uph, or a new one."),
+    final: bool = typer.Option(False, "--final", help="Ship the run's final policy instead of its selected one (best.zip)."),
 ) -> None:
     """Copy a training run's selected policy (best.zip), its resumable checkpoint and record into asnmpc/agents/NAME/."""
     from asnmpc.experiments.agents import ship
 
-    dest = ship(run, name)
+    dest = ship(run, name, final=final)
     console.print(f"shipped {run} as '{name}': {dest} (continue it with: asnmpc train --resume {dest})")
 
 
@@ -184,6 +185,7 @@ def eval_(
     scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, inaccurate-low, inaccurate-high, feasibility (repeatable)."),
     controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help=f"{', '.join(CONTROLLERS)}, or {STATIC_PATTERN} (repeatable)."),
     seeds: int = typer.Option(5, help="Seeds per job; every controller faces the same noise for a seed."),
+    first_seed: int = typer.Option(0, "--first-seed", help="The first seed: --seeds 10 --first-seed 10 runs seeds 10-19 (fresh seeds to confirm a finding)."),
     policy: Optional[list[str]] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents), "
                                                "or CONTROLLER=FILE for one of them (repeatable), e.g. asnmpc-robust=runs/train/<folder>/best.zip."),
     executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
@@ -203,8 +205,9 @@ def eval_(
         raise UserError(f"--reference {reference}: expected one of the controllers evaluated ({', '.join(controller)})")
     reference = reference or REFERENCE
     policies = policy_bindings(list(policy or []), list(controller))
-    jobs = plan(controller, scenario, track, seeds, policies)
-    spec = {"controllers": list(controller), "scenarios": list(scenario), "tracks": list(track), "seeds": list(range(seeds)),
+    jobs = plan(controller, scenario, track, seeds, policies, first_seed)
+    spec = {"controllers": list(controller), "scenarios": list(scenario), "tracks": list(track),
+            "seeds": list(range(first_seed, first_seed + seeds)),
             "policy": policies, "executor": executor}
     resumed = open_study("eval", base, spec, study_label(jobs), resume) if resume is not None else None  # checks only
     planned, jobs = len(jobs), validate(jobs, base)

@@ -188,6 +188,23 @@ def test_a_scenario_run_once_pairs_with_every_seed_of_the_other(tmp_path):
     assert "3 seed(s) per job (one for `nominal`: without noise a run does not depend on its seed)" in report
 
 
+def test_fresh_seeds_run_the_noise_of_those_seeds(tmp_path):
+    """``--first-seed 1 --seeds 1`` runs seed 1 alone, with the noise that seed 1 of ``--seeds 2`` has (the same
+    run, bit for bit); a negative first seed is one clear error."""
+    from asnmpc.experiments.evaluate import plan
+
+    assert [j.seed for j in plan(["ssnmpc"], ["accurate"], ["oval"], 3, None, first_seed=10)] == [10, 11, 12]
+    common = ["eval", "--track", "oval", "--controller", "ssnmpc", "--workers", "1", "sim.duration_s=2"]
+    assert run_cli(*common, "--seeds", "2", f"paths.runs_dir={tmp_path / 'both'}").returncode == 0
+    assert run_cli(*common, "--seeds", "1", "--first-seed", "1", f"paths.runs_dir={tmp_path / 'fresh'}").returncode == 0
+    (both,), (fresh,) = (tmp_path / "both" / "eval").iterdir(), (tmp_path / "fresh" / "eval").iterdir()
+    a, b = pd.read_csv(both / "runs.csv"), pd.read_csv(fresh / "runs.csv")
+    assert list(b.seed) == [1] and a.loc[a.seed == 1, "max_abs_e_lat_m"].item() == b.max_abs_e_lat_m.item()
+    assert a.loc[a.seed == 0, "max_abs_e_lat_m"].item() != b.max_abs_e_lat_m.item()
+    bad = run_cli(*common, "--first-seed", "-1", f"paths.runs_dir={tmp_path / 'bad'}")
+    assert bad.returncode == 2 and "--first-seed" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()
+
+
 def test_a_policy_bound_to_one_controller_pairs_it_with_a_shipped_agent(tmp_path):
     """``--policy asnmpc-robust=FILE`` runs FILE as that controller only: bound to a copy of the ``both`` agent it
     runs what ``asnmpc`` runs, so the paired gain is exactly 0; a binding to a controller not evaluated is refused."""

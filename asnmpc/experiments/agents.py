@@ -32,10 +32,12 @@ def policy_files(folder: Path) -> tuple[str, str]:
     return ("policy.zip", "final.zip") if (Path(folder) / AGENT_MARK).is_file() else ("best.zip", "policy.zip")
 
 
-def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR) -> Path:
+def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = False) -> Path:
     """Copy the training run ``run`` into ``agents_dir/name`` (replacing what was there); returns the folder.
 
-    ``policy.zip`` is the run's ``best.zip`` (the multi-seed evaluation's choice) when it has one. The
+    ``policy.zip`` is the run's ``best.zip`` (the multi-seed evaluation's choice) when it has one, or with
+    ``final`` the run's final policy (its ``policy.zip``: where the selection's score is not the criterion the
+    agent is judged by). The
     checkpoint and ``config.yaml`` make the folder a training run itself: ``train --resume`` continues it,
     keeping ``policy.zip`` the best evaluation's policy and writing the final one as ``final.zip`` (``AGENT_MARK``).
     """
@@ -45,9 +47,9 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR) -> Path:
             raise UserError(f"{run}: not a training run folder to ship (no {need})")
     if not name or not name.replace("_", "").replace("-", "").isalnum():
         raise UserError(f"agent name '{name}': use letters, digits, '-' and '_' only")
-    policy = run / "best.zip" if (run / "best.zip").is_file() else run / "policy.zip"
+    policy = run / "best.zip" if (run / "best.zip").is_file() and not final else run / "policy.zip"
     if not policy.is_file():
-        raise UserError(f"{run}: no best.zip or policy.zip to ship")
+        raise UserError(f"{run}: no {'final policy.zip' if final else 'best.zip or policy.zip'} to ship")
     dest = Path(agents_dir) / name
     tmp = dest.parent / f".{name}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
