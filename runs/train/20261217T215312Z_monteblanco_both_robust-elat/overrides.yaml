@@ -1,0 +1,16 @@
+- adapt=both
+- controller=snmpc
+- disturbance=paper
+- ppo.total_steps=100000
+- ppo.init_policy=both
+- rl.assumption_factor=[0.25,3]
+- rl.assumption_redraw=period
+- estimator=innovation
+- rl.observe_estimate=true
+- ppo.eval_every=4096
+- ppo.checkpoint_every=2048
+- ppo.eval_episodes=9
+- ppo.eval_scenarios=[inaccurate,inaccurate-low,inaccurate-high]
+- ppo.eval_violation_penalty_m=0
+- ppo.eval_infeasible_penalty_m=0
+- tag=robust-elat
