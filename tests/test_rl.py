@@ -385,6 +385,9 @@ def test_a_shipped_agent_folder_resumes_training(tiny_training, tmp_path):
     final = ship(run, "tiny-final", tmp_path / "agents", final=True)  # its final policy, not the selected one
     assert (final / "policy.zip").read_bytes() == (run / "policy.zip").read_bytes() != (run / "best.zip").read_bytes()
     assert json.loads((final / "agent.json").read_text())["policy"] == "policy.zip"
+    r = _train(tmp_path, "--resume", str(final), "--steps", "24")  # it trains on as a final: its policy.zip moves on
+    assert r.returncode == 0, r.stderr
+    assert (final / "policy.zip").read_bytes() != (run / "policy.zip").read_bytes() and not (final / "final.zip").exists()
     agent = ship(run, "tiny", tmp_path / "agents")
     assert (agent / "policy.zip").read_bytes() == (run / "best.zip").read_bytes()
     assert (agent / "checkpoints" / "last.zip").is_file() and (agent / "layout.json").is_file()

@@ -16,7 +16,7 @@ from asnmpc.rl.records import MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_W
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present.
-AGENT_MARK = "agent.json"  # in a shipped agent's folder: its policy.zip is the best evaluation's, not the final
+AGENT_MARK = "agent.json"  # in a shipped agent's folder: which of the run's policies its policy.zip is
 RECORD = ("config.yaml", "overrides.yaml", "meta.json", "train.json", LAYOUT, "eval.csv", "eval.json", "monitor.monitor.csv",
           "learning_curve.png", "checkpoints/last.zip", "checkpoints/state.json")
 
@@ -27,9 +27,12 @@ def shipped_policy(name: str) -> Path:
 
 
 def policy_files(folder: Path) -> tuple[str, str]:
-    """(best, final) policy file names of a training folder: ``best.zip`` and ``policy.zip`` in a run
-    folder, ``policy.zip`` (what ``eval`` loads) and ``final.zip`` in a shipped agent's folder."""
-    return ("policy.zip", "final.zip") if (Path(folder) / AGENT_MARK).is_file() else ("best.zip", "policy.zip")
+    """(best, final) policy file names of a training folder: ``best.zip`` and ``policy.zip`` in a run folder and
+    in an agent shipped with its final policy; ``policy.zip`` (what ``eval`` loads) and ``final.zip`` in an agent
+    shipped with its best."""
+    mark = Path(folder) / AGENT_MARK
+    shipped_best = mark.is_file() and json.loads(mark.read_text()).get("policy") != "policy.zip"
+    return ("policy.zip", "final.zip") if shipped_best else ("best.zip", "policy.zip")
 
 
 def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = False) -> Path:
@@ -39,7 +42,8 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = Fals
     ``final`` the run's final policy (its ``policy.zip``: where the selection's score is not the criterion the
     agent is judged by). The
     checkpoint and ``config.yaml`` make the folder a training run itself: ``train --resume`` continues it,
-    keeping ``policy.zip`` the best evaluation's policy and writing the final one as ``final.zip`` (``AGENT_MARK``).
+    keeping ``policy.zip`` the best evaluation's policy and writing the final one as ``final.zip``, or, shipped
+    ``final``, writing the final one as ``policy.zip`` and a better evaluation's as ``best.zip`` (``policy_files``).
     """
     run = Path(run)
     for need in ("config.yaml", "train.json", LAYOUT, "checkpoints/last.zip"):
