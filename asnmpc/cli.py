@@ -301,7 +301,7 @@ def bench(
     warmup: int = typer.Option(100, help="Calls before timing starts."),
     out: Optional[Path] = typer.Option(None, help="Also write the table to this CSV file."),
     rl: bool = typer.Option(False, "--rl", help="Instead: RL environment steps/s and MPC calls/s with 1 and 2 workers."),
-    rl_steps: int = typer.Option(40, help="Environment steps per row with --rl."),
+    rl_steps: int = typer.Option(160, help="Environment steps per row with --rl (40 swung by 0.9-1.2x between runs here)."),
     executor: str = typer.Option("local", help="With --rl: also time the workers on ray (Ray actors), beside the local ones."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address with --executor ray (default: start a local Ray)."),
     quality: bool = typer.Option(False, "--quality", help="Instead: the SNMPC's tracking on the real TUM Monteblanco line against the targets."),
