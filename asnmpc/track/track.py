@@ -69,10 +69,7 @@ class Track:
         """``at`` of several fields at once, (len(names), *shape of s_query): the segment of each arc length
         is searched once for all of them. The values are ``np.interp``'s: slope (f_j+1 - f_j) / (s_j+1 - s_j)
         times (s - s_j), plus f_j."""
-        table = self._closed.get(names)
-        if table is None:
-            table = self._closed[names] = self._table(names)
-        xp, rows, offset = table
+        xp, rows, offset = self._table(names)
         L, k = self.length, len(names)
         shape = np.shape(s_query)
         q = np.asarray(s_query, dtype=float).reshape(-1)
@@ -91,14 +88,18 @@ class Track:
     def fields_on_segment(self, names: tuple[str, ...], i: int, d: float) -> np.ndarray:
         """``fields_at`` of the point ``d`` (m, 0 <= d <= ds[i]) along segment ``i`` (from point i to point i + 1
         of the closed line), where the caller knows the segment already (a projection's foot point): (len(names),)."""
-        table = self._closed.get(names)
-        if table is None:
-            table = self._closed[names] = self._table(names)
-        at_i = table[1][:, i]  # slopes, then values
+        at_i = self._table(names)[1][:, i]  # slopes, then values
         k = len(names)
         return at_i[:k] * d + at_i[k:]
 
     def _table(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``_closed_table`` of ``names``, built once and kept."""
+        table = self._closed.get(names)
+        if table is None:
+            table = self._closed[names] = self._closed_table(names)
+        return table
+
+    def _closed_table(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The fields ``names`` over the closed lap, one point past its end (s = L, then the first segment again),
         so that s = L finds a segment: (s (n+2), their slopes and values stacked (2k, n+2), per-lap offsets (k) or None)."""
         offset = np.array([self.yaw_per_lap if name == "yaw" else 0.0 for name in names])
