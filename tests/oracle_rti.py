@@ -15,7 +15,7 @@ import numpy as np
 
 from asnmpc.control.pce import Pce
 from asnmpc.control.settings import MpcSettings
-from asnmpc.control.solver.codegen import compiled
+from asnmpc.native import compiled
 from asnmpc.control.solver.rti import RtiResult
 from asnmpc.control.solver.qp import SoftQp
 from asnmpc.control.solver.trajectory import trajectory_function

@@ -176,16 +176,16 @@ def test_native_code_is_cached_per_cpu(monkeypatch, tmp_path):
     another CPU (one flag more) builds its own; portable flags give one key on every CPU."""
     import casadi as ca
 
-    import asnmpc.control.solver.codegen as codegen
+    import asnmpc.native as native
     from asnmpc.control.solver.condense import SOURCE
 
     x = ca.SX.sym("x")
     f = ca.Function("f", [x], [x * x])
     keys = {}
     for cpu in ("EPYC x86_64 fpu sse2 avx2 fma", "EPYC x86_64 fpu sse2 avx2 fma avx512f"):
-        monkeypatch.setattr(codegen, "cpu_identity", lambda cpu=cpu: cpu)
-        keys[cpu] = (codegen.cache_key(f, ["-O3", "-march=native"]), codegen.cache_key(f, ["-O3"]))
-        keys[cpu + " C"] = (codegen.compiled_source(SOURCE, tmp_path, ["-O3", "-march=native"]), codegen.compiled_source(SOURCE, tmp_path, ["-O3"]))
+        monkeypatch.setattr(native, "cpu_identity", lambda cpu=cpu: cpu)
+        keys[cpu] = (native.cache_key(f, ["-O3", "-march=native"]), native.cache_key(f, ["-O3"]))
+        keys[cpu + " C"] = (native.compiled_source(SOURCE, tmp_path, ["-O3", "-march=native"]), native.compiled_source(SOURCE, tmp_path, ["-O3"]))
     (native_a, plain_a), (lib_native_a, lib_plain_a), (native_b, plain_b), (lib_native_b, lib_plain_b) = keys.values()
     assert native_a != native_b and plain_a == plain_b and native_a != plain_a
     assert lib_native_a != lib_native_b and lib_plain_a == lib_plain_b and lib_native_a.is_file() and lib_native_b.is_file()

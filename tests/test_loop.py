@@ -75,10 +75,32 @@ def test_jerk_actuation_integrates_the_jerk(lib, ggv, vehicle):
     assert np.allclose(np.diff(a), 0.02 * log["jerk"].to_numpy()[:-1], atol=1e-12)
 
 
-def test_moving_average_against_a_hand_computation():
+def test_the_compiled_moving_average_is_numpys_bit_for_bit(tmp_path):
+    """Random measurements, headings over many turns and across the wrap, windows of 1-6, resets and a NaN: the C
+    update (``estimator.c``) returns the numpy update's estimate exactly."""
+    from asnmpc.native import NativeBuild
+
+    rng = np.random.default_rng(3)
+    windows = {name: int(rng.integers(1, 7)) for name in STATE_NAMES}
+    fast, slow = MovingAverage(windows, NativeBuild(tmp_path)), MovingAverage(windows)
+    assert fast.mode == "compiled" and slow.mode == "interpreted"
+    for k in range(3000):
+        z = rng.normal(0, [1e-3, 1.0, 1e3][k % 3], 8)
+        z[2] = rng.choice([np.pi, -np.pi, 0.0, 40.0]) + rng.normal(0, 0.05)
+        if k == 1500:
+            z[4] = np.nan
+        if k % 700 == 0:
+            fast.reset(), slow.reset()
+        np.testing.assert_array_equal(fast.update(z), slow.update(z))
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_moving_average_against_a_hand_computation(compiled, tmp_path):
+    from asnmpc.native import NativeBuild
+
     rng = np.random.default_rng(0)
     Z = rng.normal(size=(12, 8))
-    est = MovingAverage(PAPER_WINDOWS)
+    est = MovingAverage(PAPER_WINDOWS, NativeBuild(tmp_path) if compiled else None)
     for k, z in enumerate(Z):
         out = est.update(z)
         for i, name in enumerate(STATE_NAMES):
@@ -204,3 +226,24 @@ def test_a_composition_is_a_copy_of_the_one_kept():
     _composed.cache_clear()
     fresh, fresh_node = compose_config(["sim=strict", "seed=4"])
     assert again == fresh and again_node == fresh_node and again.sim.duration_s == 110.0 and again.vehicle.ggv.ay_max_mps2 > 5
+
+
+def test_the_compiled_plant_and_prediction_give_the_interpreted_loop_bit_for_bit(tmp_path):
+    """``build_loop`` compiles the loop's own work (the plant's step, the projections, the moving average, the noise
+    estimate's prediction): the log of a noisy run with the estimate is the interpreted loop's, value for value."""
+    import pandas as pd
+
+    from asnmpc.experiments.build import build_controller, build_loop
+
+    logs = {}
+    for compile_ in (True, False):
+        cfg, _ = compose_config(["controller=baseline", "disturbance=paper", "estimator=innovation", "track.name=monteblanco",
+                                 "sim.duration_s=6", "sim.reference_from=measured", f"controller.mpc.compile={compile_}", f"paths.cache_dir={tmp_path}"])
+        loop = build_loop(cfg, build_controller(cfg))
+        kinds = {loop._step.f.class_name(), loop.sigma_estimator._f.f.class_name()}
+        assert kinds == ({"External"} if compile_ else {"SXFunction"})
+        modes = {loop.truth_projector.mode, loop.planner.projector.mode, loop.estimator.mode}
+        assert modes == {"compiled" if compile_ else "interpreted"}
+        logs[compile_] = loop.run().log.drop(columns="solve_ms")  # (wall time)
+    assert logs[True]["est_sigma_v_lon"].notna().any()
+    pd.testing.assert_frame_equal(logs[True], logs[False], check_exact=True)

@@ -18,6 +18,27 @@ def oval(ggv, tmp_path):
     return TrackLibrary(tmp_path).load("oval", ggv)
 
 
+def test_the_compiled_search_is_the_numpy_search_bit_for_bit(oval, tmp_path):
+    """Random walks near and far from the line, searches over the start line and NaN positions: the C search
+    (``projection.c``) gives the numpy search's projection, field for field, exactly."""
+    from asnmpc.native import NativeBuild
+
+    fast, slow = Projector(oval, native=NativeBuild(tmp_path)), Projector(oval)
+    assert fast.mode == "compiled" and slow.mode == "interpreted"
+    rng = np.random.default_rng(7)
+    n = len(oval.x)
+    for walk in range(6):
+        i = int(rng.integers(n))
+        for step in range(300):
+            i = (i + int(rng.integers(-3, 6))) % n  # forward mostly, across the start line too
+            px, py = oval.x[i] + rng.normal(0, [0.5, 5.0, 40.0][walk % 3]), oval.y[i] + rng.normal(0, 2.0)
+            if step == 150 and walk == 5:
+                px = np.nan
+            got, want = fast.project(px, py), slow.project(px, py)
+            assert got == want or (np.isnan(want.s) and got.index == want.index), (walk, step, got, want)
+        fast.reset(), slow.reset()
+
+
 def test_e_lat_on_circle_is_radial_distance(circle):
     """Counter-clockwise circle of R = 100 about (0, 100): left (inside) is positive, to the chord
     polyline (not the vertices), so the error is below the sagitta of a 1 m chord."""

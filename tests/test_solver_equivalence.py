@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from asnmpc.control.mpc import Mpc
-from asnmpc.experiments.build import build_loop, cache_dir
+from asnmpc.experiments.build import build_loop, solver_cache
 from asnmpc.experiments.config import compose_config
 from oracle_rti import NumpyRti
 
@@ -22,8 +22,8 @@ SCHEDULE = [(0.42, 25), (1.2, 5), (0.0, 38), (0.7, 1), (0.42, 0), (2.0, 12), (0.
 def test_generated_solver_reproduces_the_numpy_solver(stochastic, calls):
     cfg, _ = compose_config(["track.name=monteblanco", f"sim.duration_s={calls * 0.02}", "sim.start_s=900"])
     settings = dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt)
-    mpc = Mpc(cfg.vehicle, settings, cache_dir(cfg) / "solvers", stochastic=stochastic)
-    oracle = NumpyRti(cfg.vehicle, dataclasses.replace(settings, cflags=["-O3"]), cache_dir(cfg) / "solvers", stochastic)
+    mpc = Mpc(cfg.vehicle, settings, solver_cache(cfg), stochastic=stochastic)
+    oracle = NumpyRti(cfg.vehicle, dataclasses.replace(settings, cflags=["-O3"]), solver_cache(cfg), stochastic)
     assert mpc.rti.build["mode"] == "compiled" and mpc.rti.build["condense"] == "compiled"
     loop = build_loop(dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, name="snmpc" if stochastic else "nmpc")), mpc)
     solve = mpc.solve

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from asnmpc.control.mpc import Mpc
-from asnmpc.experiments.build import build_controller, build_loop, cache_dir
+from asnmpc.experiments.build import build_controller, build_loop, solver_cache
 from asnmpc.experiments.config import AppConfig
 
 COLUMNS = ["controller", "n_u", "kappa", "calls", "median_ms", "p95_ms", "p99_ms", "max_ms", "eval_ms", "qp_ms", "lap_wall_s", "build_s", "stop_reason"]
@@ -27,7 +27,7 @@ def bench_row(cfg: AppConfig, controller: str, n_u: int, kappa: float, calls: in
     c = dataclasses.replace(cfg, sim=sim)
     settings = dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt, n_u=n_u, kappa=kappa)
     t0 = time.perf_counter()
-    mpc = Mpc(cfg.vehicle, settings, cache_dir(cfg) / "solvers", stochastic=(controller == "snmpc"))
+    mpc = Mpc(cfg.vehicle, settings, solver_cache(cfg), stochastic=(controller == "snmpc"))
     build_s = time.perf_counter() - t0
     c = dataclasses.replace(c, controller=dataclasses.replace(cfg.controller, name=controller))
     loop = build_loop(c, mpc)

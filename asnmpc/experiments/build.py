@@ -9,6 +9,7 @@ from asnmpc.experiments.config import AppConfig, DisturbanceConfig
 from asnmpc.control.baseline import PurePursuitPI
 from asnmpc.control.base import Controller
 from asnmpc.control.mpc import Mpc
+from asnmpc.native import NativeBuild
 from asnmpc.errors import UserError
 from asnmpc.paths import cache_home, data_home, runs_home
 from asnmpc.sim.disturbance import SIGMA_W_KEYS, NoiseProcess, SigmaRanges
@@ -29,6 +30,11 @@ def runs_root(cfg: AppConfig) -> Path:
 
 def cache_dir(cfg: AppConfig) -> Path:
     return Path(cfg.paths.cache_dir) if cfg.paths.cache_dir else cache_home()
+
+
+def solver_cache(cfg: AppConfig) -> Path:
+    """Where the compiled solvers and loop functions are kept."""
+    return cache_dir(cfg) / "solvers"
 
 
 def track_library(cfg: AppConfig) -> TrackLibrary:
@@ -100,7 +106,7 @@ def build_controller(cfg: AppConfig) -> Controller:
         if cfg.controller.sigma_assumption not in ASSUMPTIONS:
             raise UserError(f"controller.sigma_assumption: expected one of {', '.join(ASSUMPTIONS)}, got '{cfg.controller.sigma_assumption}'")
         settings = dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt)
-        return Mpc(cfg.vehicle, settings, cache_dir(cfg) / "solvers", stochastic=(name == "snmpc"))
+        return Mpc(cfg.vehicle, settings, solver_cache(cfg), stochastic=(name == "snmpc"))
     raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)})")
 
 
@@ -116,7 +122,7 @@ def build_sigma_estimator(cfg: AppConfig) -> InnovationEstimator | None:
     cfg.estimator.check(cfg.sim.dt)
     if cfg.estimator.name == "none":
         return None
-    return InnovationEstimator(cfg.vehicle, cfg.estimator, cfg.sim.dt, cfg.sim.substeps)
+    return InnovationEstimator(cfg.vehicle, cfg.estimator, cfg.sim.dt, cfg.sim.substeps, loop_build(cfg))
 
 
 def estimate_listener(cfg: AppConfig, controller: Controller):
@@ -130,8 +136,14 @@ def estimate_listener(cfg: AppConfig, controller: Controller):
     return lambda sig: controller.set_params(sigma_w=prior if sig is None else [sig[k] for k in SIGMA_W_KEYS])
 
 
+def loop_build(cfg: AppConfig) -> NativeBuild:
+    """How the closed loop compiles its own work (the plant's step, the projection, the moving average, the noise
+    estimate's prediction): into the solver cache, when ``controller.mpc.compile`` says so."""
+    return NativeBuild(solver_cache(cfg), enabled=cfg.controller.mpc.compile)
+
+
 def build_loop(cfg: AppConfig, controller: Controller) -> ClosedLoop:
-    """The closed loop of ``cfg`` around ``controller``: its track, plant and noise, the sigma hooks, the
-    online noise estimate, and the planner re-timing for the config's (nominal) vehicle."""
+    """The closed loop of ``cfg`` around ``controller``: its track, plant and noise (its own work compiled, ``loop_build``), the sigma
+    hooks, the online noise estimate, and the planner re-timing for the config's (nominal) vehicle."""
     return ClosedLoop(build_track(cfg), build_plant(cfg), controller, cfg.sim, build_noise(cfg, cfg.seed), sigma_listener(cfg, controller), cfg.vehicle,
-                      build_sigma_estimator(cfg), estimate_listener(cfg, controller))
+                      build_sigma_estimator(cfg), estimate_listener(cfg, controller), loop_build(cfg))

@@ -23,6 +23,7 @@ import numpy as np
 
 from asnmpc.errors import UserError
 from asnmpc.fastcall import FastCall
+from asnmpc.native import NativeBuild
 from asnmpc.sim.disturbance import SIGMA_KEYS, STATE_OF
 from asnmpc.sim.estimator import wrap_angle
 from asnmpc.vehicle.model import NU, NX, STATE_NAMES, step_function
@@ -74,10 +75,13 @@ class InnovationEstimator:
     with the next measurement. ``sigma()`` is the estimate by ``disturbance.SIGMA_KEYS`` once ``ready``.
     """
 
-    def __init__(self, vehicle: VehicleParams, settings: EstimatorSettings, dt: float, substeps: int) -> None:
+    def __init__(self, vehicle: VehicleParams, settings: EstimatorSettings, dt: float, substeps: int,
+                 native: NativeBuild | None = None) -> None:
+        """With ``native`` the prediction runs compiled (the same values bit for bit), else interpreted."""
         settings.check(dt)
         self.settings = settings
-        self._f = FastCall(prediction_function(vehicle, dt, substeps))
+        f = prediction_function(vehicle, dt, substeps)
+        self._f = FastCall(native.function(f) if native is not None else f)
         self.window = int(round(settings.window_s / dt))
         self.warmup = max(int(round(settings.warmup_s / dt)), 1)
         m = np.zeros(_NOISY)

@@ -11,6 +11,7 @@ import pandas as pd
 from asnmpc.control.base import Controller
 from asnmpc.errors import UserError
 from asnmpc.fastcall import FastCall
+from asnmpc.native import NativeBuild
 from asnmpc.sim.actuation import Actuation
 from asnmpc.sim.disturbance import SIGMA_KEYS, NoiseProcess
 from asnmpc.sim.estimator import PAPER_WINDOWS, MovingAverage
@@ -88,13 +89,15 @@ def initial_state(track: Track, s0: float, vehicle: VehicleParams) -> np.ndarray
     return np.array([x, y, yaw, v, 0.0, v * kappa, np.arctan(vehicle.wheelbase * kappa), a])
 
 
-def make_planner(track: Track, settings: SimSettings, n_points: int, dt: float, vehicle: VehicleParams) -> Planner | ArcLengthPlanner:
+def make_planner(track: Track, settings: SimSettings, n_points: int, dt: float, vehicle: VehicleParams,
+                 native: NativeBuild | None = None) -> Planner | ArcLengthPlanner:
     """The reference window that ``settings.reference`` names, for a controller that wants ``n_points``
-    points ``dt`` apart; ``vehicle`` is what the re-timing planner accelerates with."""
+    points ``dt`` apart; ``vehicle`` is what the re-timing planner accelerates with; ``native`` compiles its projection."""
     settings.check()
+    projector = Projector(track, native=native)
     if settings.reference == "arc_length":
-        return ArcLengthPlanner(track, n_points, dt)
-    return Planner(track, n_points, dt, net_acceleration_max(vehicle) if settings.reference == "retimed" else None)
+        return ArcLengthPlanner(track, n_points, dt, projector)
+    return Planner(track, n_points, dt, net_acceleration_max(vehicle) if settings.reference == "retimed" else None, projector=projector)
 
 
 class ClosedLoop:
@@ -110,13 +113,16 @@ class ClosedLoop:
     def __init__(self, track: Track, plant: VehicleParams, controller: Controller, settings: SimSettings, noise: NoiseProcess | None = None,
                  sigma_listener: Callable[[dict[str, float]], None] | None = None, planner_vehicle: VehicleParams | None = None,
                  sigma_estimator: InnovationEstimator | None = None,
-                 estimate_listener: Callable[[dict[str, float] | None], None] | None = None) -> None:
+                 estimate_listener: Callable[[dict[str, float] | None], None] | None = None,
+                 native: NativeBuild | None = None) -> None:
         """``sigma_listener`` is told the noise's sigmas at the start and whenever they are re-drawn
         (all zero without noise): the hook for a controller that assumes the simulated sigmas.
         ``planner_vehicle``: the vehicle the re-timing planner accelerates with (default: the plant).
         ``sigma_estimator`` estimates the noise from the measurements and the plant's inputs (logged as
         ``est_sigma_<key>``); ``estimate_listener`` is told its estimate at every step once it is ready, and
-        None at the start: the hook for a controller that assumes the estimated sigmas."""
+        None at the start: the hook for a controller that assumes the estimated sigmas. With ``native`` the loop's
+        own work runs compiled (the plant's RK4 step, the projections, the moving average; the same values bit for
+        bit), else interpreted."""
         settings.check()
         self.plant = plant
         self.controller = controller
@@ -126,17 +132,19 @@ class ClosedLoop:
         self.sigma_estimator = sigma_estimator
         self.estimate_listener = estimate_listener
         self.ggv = Ggv(plant.ggv)
-        self._step = FastCall(step_function(plant, settings.dt, settings.substeps, "plant"))
+        self.native = native
+        step = step_function(plant, settings.dt, settings.substeps, "plant")
+        self._step = FastCall(native.function(step) if native is not None else step)
         self.planner_vehicle = planner_vehicle or plant
         self.set_track(track)
-        self.estimator = MovingAverage(settings.estimate_window)
+        self.estimator = MovingAverage(settings.estimate_window, native)
         self.actuation = Actuation(settings.actuation, controller.horizon[1])
 
     def set_track(self, track: Track) -> None:
         """Run on ``track`` from the next ``reset``: its reference window and the projection of the truth."""
         self.track = track
-        self.planner = make_planner(track, self.cfg, *self.controller.horizon, self.planner_vehicle)
-        self.truth_projector = Projector(track)
+        self.planner = make_planner(track, self.cfg, *self.controller.horizon, self.planner_vehicle, self.native)
+        self.truth_projector = Projector(track, native=self.native)
 
     @property
     def n_steps(self) -> int:

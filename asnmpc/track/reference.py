@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 from collections.abc import Callable
@@ -63,18 +64,22 @@ class ArcLengthPlanner:
     while its ends and its yaw's turns stay.
     """
 
-    def __init__(self, track: Track, n_points: int, dt: float) -> None:
+    def __init__(self, track: Track, n_points: int, dt: float, projector: Projector | None = None) -> None:
+        """``projector``: how a position finds the line (default a numpy ``Projector`` of ``track``)."""
         self.track = track
         self.n_points = n_points
         self.dt = dt
         self.horizon_s = (n_points - 1) * dt
-        self.projector = Projector(track)
+        self.projector = projector or Projector(track)
         self._t_pts = np.concatenate([[0.0], np.cumsum(track.ds / track.v_ref)])  # time to reach point i from point 0
         self._T = float(self._t_pts[-1])
         self._frac = np.linspace(0.0, 1.0, n_points)
         laps = int(np.ceil(self.horizon_s / self._T)) + 1  # the window may run over the start line, even twice
         self._t_ext = np.concatenate([self._t_pts[:-1] + k * self._T for k in range(laps + 1)])
         self._s_ext = np.concatenate([track.s + k * track.length for k in range(laps + 1)])
+        # The searches of a step run on lists: bisect on Python floats, the same answers as np.searchsorted's.
+        self._s_pts_list, self._t_ext_list = track.s.tolist(), self._t_ext.tolist()
+        self._x_list, self._y_list, self._t_pts_list = track.x.tolist(), track.y.tolist(), self._t_pts.tolist()
         self._key: tuple[int, int] | None = None
         self._line: ReferenceWindow | None = None  # the window of the ends ``_key``, its yaw along the line
         self._last: tuple[int, ReferenceWindow] | None = None  # its last turns and the window turned by them
@@ -89,17 +94,18 @@ class ArcLengthPlanner:
         n = len(t.x)
         if s_proj is None:
             s_proj = self.projector.project(x_pos, y_pos).s
-        i = int(np.searchsorted(t.s, s_proj, side="right")) - 1
+        i = bisect.bisect_right(self._s_pts_list, s_proj) - 1
         j = (i + 1) % n
-        i0 = i if math.hypot(t.x[i] - x_pos, t.y[i] - y_pos) <= math.hypot(t.x[j] - x_pos, t.y[j] - y_pos) else i + 1
+        xs, ys = self._x_list, self._y_list
+        i0 = i if math.hypot(xs[i] - x_pos, ys[i] - y_pos) <= math.hypot(xs[j] - x_pos, ys[j] - y_pos) else i + 1
         # First point (counted on from i0, across laps) whose time from i0 exceeds T_p.
-        t0 = self._t_pts[i0 % n] + (i0 // n) * self._T
-        i_end = int(np.searchsorted(self._t_ext, t0 + self.horizon_s, side="right"))
+        t0 = self._t_pts_list[i0 % n] + (i0 // n) * self._T
+        i_end = bisect.bisect_right(self._t_ext_list, t0 + self.horizon_s)
         if self._key != (i0, i_end):
             s_start, s_end = self._s_ext[i0], self._s_ext[i_end]
             self._line = _read_only(line_window(t, s_start + (s_end - s_start) * self._frac, self.dt))
             self._key, self._last = (i0, i_end), None
-        k = self._line.turns_to(psi)
+        k = self._line.turns_to(float(psi))
         if self._last is None or self._last[0] != k:
             self._last = (k, _read_only(self._line.turned(k)))
         return self._last[1]
@@ -126,12 +132,13 @@ class Planner:
     """
 
     def __init__(self, track: Track, n_points: int, dt: float, a_max: Callable[[np.ndarray], np.ndarray] | None = None,
-                 grid_points: int = 160) -> None:
+                 grid_points: int = 160, projector: Projector | None = None) -> None:
+        """``projector``: how a position finds the line (default a numpy ``Projector`` of ``track``)."""
         self.track = track
         self.n_points = n_points
         self.dt = dt
         self.a_max = a_max
-        self.projector = Projector(track)
+        self.projector = projector or Projector(track)
         self._t_pts = track.arrival_time  # for s(t)
         self._s_pts = np.concatenate([track.s, [track.length]])
         self._offsets = dt * np.arange(n_points)

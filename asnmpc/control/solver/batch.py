@@ -8,7 +8,7 @@ same inputs: the linearisation takes 0.73 of its time at n_u 25 and 0.67 at n_u 
 Two other forms were measured and dropped: one loop per operation (as fast, but 27 s to compile the step with
 its Jacobians against 7 s) and GCC's vector extensions (12 s; 0.80 and 0.92). The C follows casadi's
 external-function interface, so the mapped function is a drop-in ``ca.external`` inside a larger graph, and
-casadi's code generation of that graph calls it by name (``codegen.compiled`` links its object file).
+casadi's code generation of that graph calls it by name (``native.compiled`` links its object file).
 
 Inputs listed in ``shared`` are the same for every sample (the control of a node); the others and every output
 are the samples' side by side, as ``Function.map`` lays them out.

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from asnmpc.control.solver.codegen import compiled_source
+from asnmpc.native import compiled_source
 from asnmpc.control.solver.qp import INF, SoftQp
 from asnmpc.vehicle.model import NU, NX
 

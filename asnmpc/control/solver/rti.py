@@ -23,7 +23,7 @@ import numpy as np
 
 from asnmpc.control.pce import Pce
 from asnmpc.control.settings import MpcSettings
-from asnmpc.control.solver.codegen import compiled
+from asnmpc.native import compiled
 from asnmpc.control.solver.condense import Condenser
 from asnmpc.control.solver.condensed import input_weights, linearization_function, merit_function, sqrt_output_weights
 from asnmpc.control.solver.qp import SoftQp
@@ -36,9 +36,9 @@ from asnmpc.vehicle.params import VehicleParams
 def samples_diverged(Xs: np.ndarray, v_lon_min: float, tan_sideslip_max: float) -> bool:
     """Whether a sample of ``Xs`` (..., 8) left the physical range: v_lon below ``v_lon_min`` (m/s, > 0), or
     a sideslip |atan2(v_lat, v_lon)| above the limit, i.e. |v_lat| > tan(limit) v_lon (no arctangent: v_lon > 0
-    there). A NaN speed fails both comparisons, so it counts as diverged."""
+    there). A NaN speed fails both comparisons (the minimum of speeds with a NaN is NaN), so it counts as diverged."""
     v_lon, v_lat = Xs[..., 3], Xs[..., 4]
-    return not ((v_lon >= v_lon_min).all() and (np.abs(v_lat) <= tan_sideslip_max * v_lon).all())
+    return not (v_lon.min() >= v_lon_min and (np.abs(v_lat) <= tan_sideslip_max * v_lon).all())
 
 
 @dataclass

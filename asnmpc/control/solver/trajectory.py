@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from asnmpc.control.solver.batch import batch_source
-from asnmpc.control.solver.codegen import compiled_text, object_file
+from asnmpc.native import compiled_text, object_file
 from asnmpc.vehicle.model import NU, NX, rk4_step
 from asnmpc.vehicle.params import VehicleParams
 

@@ -1,11 +1,12 @@
-"""Generate C for a casadi Function (or take a C source of the package), compile it with the system
-compiler once, cache the library.
+"""Native code: compile a C source, or the C that casadi generates for a Function, with the system compiler once,
+and cache the shared library.
 
-The cache key hashes the serialised function (or the source), the compiler flags and the casadi version; a
-function that calls compiled externals (``batch``) links their cached object files, and its key names them.
-A library is compiled into a temporary file beside its final name and renamed into place, so two processes
-that build at once both end with a whole library. Without a compiler the same function runs interpreted
-(same results, slower), and a warning says so once.
+The cache key hashes the source (or the serialised function and the casadi version), the compiler flags and, for
+``-march=native``, the CPU; a function that calls compiled externals (``control.solver.batch``) links their cached
+object files, and its key names them. A library is compiled into a temporary file beside its final name and
+renamed into place, so two processes that build at once both end with a whole library. Without a compiler (or
+with compilation off) the caller runs its interpreted fallback (same results, slower); a warning says so once.
+``NativeBuild`` carries the cache, the flags and the switch to the parts of the closed loop that compile.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
@@ -25,10 +27,6 @@ from asnmpc.host import cpu_identity
 
 log = logging.getLogger(__name__)
 _WARNED: set[str] = set()
-
-
-def cache_key(f: ca.Function, flags: list[str]) -> str:
-    return hashlib.sha256((f.serialize() + " ".join(flags) + ca.__version__ + _native_cpu(flags)).encode()).hexdigest()[:16]
 
 
 def _native_cpu(flags: list[str]) -> str:
@@ -40,23 +38,6 @@ def _native_cpu(flags: list[str]) -> str:
 def compiler() -> str | None:
     cc = os.environ.get("CC", "gcc")
     return shutil.which(cc)
-
-
-def compiled(f: ca.Function, cache_dir: Path, flags: list[str] | None = None, enabled: bool = True,
-             objects: list[Path] | None = None) -> tuple[ca.Function, dict]:
-    """The compiled ``f`` from the cache (building it at first use), or ``f`` itself as a fallback.
-
-    ``objects`` (compiled by ``compiled_text``) are linked into the library: the external functions that ``f``
-    calls by name (``trajectory.batched_step``). Returns the function and a record: ``mode`` ("compiled",
-    "interpreted"), ``path``, ``build_s``.
-    """
-    flags = list(flags if flags is not None else ["-O3"])
-    objs = [str(o) for o in objects or []]
-    key = cache_key(f, flags) if not objs else hashlib.sha256((cache_key(f, flags) + " ".join(Path(o).name for o in objs)).encode()).hexdigest()[:16]
-    lib, build_s = _library(f.name(), key, lambda tmp: [_generate(f, tmp), *objs], cache_dir, flags, enabled)
-    if lib is None:
-        return f, {"mode": "interpreted", "path": None, "build_s": 0.0}
-    return ca.external(f.name(), str(lib)), {"mode": "compiled", "path": str(lib), "build_s": build_s}
 
 
 def compiled_source(source: Path, cache_dir: Path, flags: list[str], enabled: bool = True) -> Path | None:
@@ -107,14 +88,6 @@ def _library(name: str, key: str, write_sources, cache_dir: Path, flags: list[st
     return lib, build_s
 
 
-def _generate(f: ca.Function, tmp: Path) -> str:
-    src = f"{f.name()}.c"
-    cg = ca.CodeGenerator(src, {"with_header": False})
-    cg.add(f)
-    cg.generate(str(tmp) + os.sep)
-    return src
-
-
 def _build(write_sources, lib: Path, cc: str, flags: list[str], keep_object: bool = False) -> None:
     with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
         sources = write_sources(Path(tmp))
@@ -134,3 +107,51 @@ def _warn_once(msg: str) -> None:
     if msg not in _WARNED:
         _WARNED.add(msg)
         log.warning(msg)
+
+
+def cache_key(f: ca.Function, flags: list[str]) -> str:
+    return hashlib.sha256((f.serialize() + " ".join(flags) + ca.__version__ + _native_cpu(flags)).encode()).hexdigest()[:16]
+
+
+def compiled(f: ca.Function, cache_dir: Path, flags: list[str] | None = None, enabled: bool = True,
+             objects: list[Path] | None = None) -> tuple[ca.Function, dict]:
+    """The compiled ``f`` from the cache (building it at first use), or ``f`` itself as a fallback.
+
+    ``objects`` (compiled by ``compiled_text``) are linked into the library: the external functions that ``f``
+    calls by name (``trajectory.batched_step``). Returns the function and a record: ``mode`` ("compiled",
+    "interpreted"), ``path``, ``build_s``.
+    """
+    flags = list(flags if flags is not None else ["-O3"])
+    objs = [str(o) for o in objects or []]
+    key = cache_key(f, flags) if not objs else hashlib.sha256((cache_key(f, flags) + " ".join(Path(o).name for o in objs)).encode()).hexdigest()[:16]
+    lib, build_s = _library(f.name(), key, lambda tmp: [_generate(f, tmp), *objs], cache_dir, flags, enabled)
+    if lib is None:
+        return f, {"mode": "interpreted", "path": None, "build_s": 0.0}
+    return ca.external(f.name(), str(lib)), {"mode": "compiled", "path": str(lib), "build_s": build_s}
+
+
+def _generate(f: ca.Function, tmp: Path) -> str:
+    src = f"{f.name()}.c"
+    cg = ca.CodeGenerator(src, {"with_header": False})
+    cg.add(f)
+    cg.generate(str(tmp) + os.sep)
+    return src
+
+
+@dataclass(frozen=True)
+class NativeBuild:
+    """Where and how the closed loop's own native code is built: its casadi functions (``function``) and C
+    sources (``source``). The default flags keep IEEE arithmetic (no fast-math, no contraction into FMAs), so
+    the compiled code gives its interpreted fallback's values bit for bit."""
+
+    cache_dir: Path
+    flags: list[str] = field(default_factory=lambda: ["-O3", "-ffp-contract=off"])
+    enabled: bool = True
+
+    def function(self, f: ca.Function) -> ca.Function:
+        """``f`` compiled (or ``f`` itself without a compiler)."""
+        return compiled(f, self.cache_dir, self.flags, self.enabled)[0]
+
+    def source(self, path: Path) -> Path | None:
+        """The library of the C file ``path``, or None: the caller's fallback runs."""
+        return compiled_source(path, self.cache_dir, self.flags, self.enabled)
