@@ -322,7 +322,7 @@ def bench(
     from asnmpc.experiments.bench import default_rows, rl_plan, run_bench, run_rl_bench
     from asnmpc.experiments.build import runs_root
     from asnmpc.experiments.config import override_keys, to_yaml
-    from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
+    from asnmpc.experiments.rundir import collect_meta, run_folder, wheel_platform, write_provenance
     from asnmpc.rl.ppo import check_train_executor
 
     if calls < 1 or warmup < 0:
@@ -353,6 +353,9 @@ def bench(
         if out is not None:
             write_atomic(out, lambda p: table.to_csv(p, index=False))
     console.print(_table("RL environment throughput" if rl else "bench (ms per controller call)", table.to_dict("records")))
+    if (wheel_platform("daqp") or "").startswith("manylinux"):
+        console.print("note: DAQP is the registry's generic x86-64 wheel; built for this CPU its QPs took 0.6 of the time here "
+                      "(README, 'Solver speed')")
     console.print(f"run folder: {rf.final}")
 
 

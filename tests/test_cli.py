@@ -157,3 +157,15 @@ def test_the_dirty_flag_is_about_the_code_not_the_results_under_runs(tmp_path, m
     assert rundir.collect_meta({}, [])["git_dirty"] is False
     (tmp_path / "code.py").write_text("x = 2\n")
     assert rundir.collect_meta({}, [])["git_dirty"] is True
+
+
+def test_the_meta_names_the_wheel_platform_of_the_compiled_packages():
+    """``wheel_platforms`` reads each package's WHEEL record: a pure-Python wheel is ``any``, a compiled one a
+    Linux platform (``manylinux...`` from a registry, ``linux_x86_64`` when built here), a missing package None."""
+    from asnmpc.experiments import rundir
+
+    assert rundir.wheel_platform("typer") == "any"
+    assert rundir.wheel_platform("no-such-package-here") is None
+    platforms = rundir.collect_meta({}, [])["wheel_platforms"]
+    assert set(platforms) == set(rundir.BUILT_PACKAGES)
+    assert all("linux" in tag for tag in platforms.values())

@@ -25,6 +25,9 @@ from asnmpc.host import cpu_model
 from asnmpc.paths import REPO_ROOT
 
 PACKAGES = ("asnmpc", "casadi", "numpy", "scipy", "daqp", "pandas", "torch", "stable-baselines3", "gymnasium", "hydra-core")
+# Compiled packages whose build matters for the timings: a registry wheel (``manylinux...``, generic x86-64) or
+# one built on this machine (``linux_x86_64``, e.g. DAQP for this CPU, see the README's bench section).
+BUILT_PACKAGES = ("daqp", "casadi")
 
 
 def _git(*args: str) -> str | None:
@@ -53,11 +56,22 @@ def collect_meta(seeds: dict[str, int | list[int]], command: list[str]) -> dict:
         "git_dirty": bool(status) if status is not None else None,
         "python": sys.version.split()[0],
         "versions": versions,
+        "wheel_platforms": {pkg: wheel_platform(pkg) for pkg in BUILT_PACKAGES},
         "seeds": seeds,
         "cpu": cpu_model(),
         "platform": platform.platform(),
         "command": command,
     }
+
+
+def wheel_platform(pkg: str) -> str | None:
+    """The platform tag of the wheel ``pkg`` was installed from (its first), or None if unknown."""
+    try:
+        wheel = metadata.distribution(pkg).read_text("WHEEL") or ""
+    except metadata.PackageNotFoundError:
+        return None
+    tags = [line.split(":", 1)[1].strip() for line in wheel.splitlines() if line.startswith("Tag:")]
+    return tags[0].rsplit("-", 1)[-1] if tags else None
 
 
 def _slug(text: str) -> str:
