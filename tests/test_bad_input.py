@@ -59,6 +59,7 @@ CASES = [
     (["simulate", "--controller", "snmpc", "controller.mpc.sigma_w=[0.1,-1,0]"], "sigma_w"),
     # kappa and n_u
     (["simulate", "--controller", "snmpc", "controller.mpc.kappa=-1"], "kappa"),
+    (["simulate", "--controller", "snmpc", "controller.mpc.infeasible_from_node=0"], "infeasible_from_node"),
     (["simulate", "--controller", "snmpc", "controller.mpc.n_u=40"], "n_u"),
     (["simulate", "--controller", "snmpc", "controller.sigma_assumption=magic"], "sigma_assumption"),
     (["simulate", "--controller", "snmpc", "controller.mpc.pce_points=sobol"], "pce_points"),

@@ -241,30 +241,70 @@ def test_rti_stays_close_to_the_converged_solution_in_closed_loop(vehicle, setti
     assert np.max(gaps[:, 1]) < 0.005  # steering rate, rad/s
 
 
-def test_divergence_test_is_the_sideslip_angle_without_an_arctangent():
-    """On random samples, |v_lat| > tan(beta_max) v_lon with v_lon >= v_lon_min says what |atan2(v_lat, v_lon)| >
-    beta_max says (away from rounding at the limit); a NaN speed counts as diverged."""
-    from asnmpc.control.solver.rti import samples_diverged
+def _verdicts(tmp_path, N, n_s, first_far=3):
+    """The compiled and the numpy verdict, bound to the same random buffers."""
+    from asnmpc.control.solver.verdict import Limits, Verdict
 
-    rng = np.random.default_rng(5)
+    Z, g, Xs = np.zeros((N + 1, 8)), np.zeros(N), np.zeros((N + 1, n_s, 8))
+    limits = Limits(first_far, 0.5, 1.0, float(np.tan(0.6)))
+    both = [Verdict(N, n_s, Z, g, Xs, limits, tmp_path, ["-O3"], enabled) for enabled in (True, False)]
+    assert [v.mode for v in both] == ["compiled", "interpreted"]
+    return Z, g, Xs, both
+
+
+def test_divergence_test_is_the_sideslip_angle_without_an_arctangent(tmp_path):
+    """On random samples, |v_lat| > tan(beta_max) v_lon with v_lon >= v_lon_min says what |atan2(v_lat, v_lon)| >
+    beta_max says (away from rounding at the limit), in C and in numpy; a NaN speed counts as diverged."""
+    from asnmpc.control.solver.verdict import DIVERGED
+
     beta_max, v_min = 0.6, 1.0
+    Z, g, Xs, both = _verdicts(tmp_path, 6, 10)
+    rng = np.random.default_rng(5)
     outcomes = []
     for _ in range(2000):
-        Xs = rng.normal(size=(rng.integers(1, 5), 10, 8))
+        n_u = int(rng.integers(0, 4))
+        Xs[:] = rng.normal(size=Xs.shape)
         Xs[..., 3] = rng.uniform(0.999, 30.0, Xs.shape[:2])
         width = rng.uniform(0.58, 0.7)
         Xs[..., 4] = np.tan(rng.uniform(-width, width, Xs.shape[:2])) * Xs[..., 3]
-        beta = np.abs(np.arctan2(Xs[..., 4], Xs[..., 3]))
+        beta = np.abs(np.arctan2(Xs[: n_u + 1, :, 4], Xs[: n_u + 1, :, 3]))
         if np.min(np.abs(beta - beta_max)) < 1e-9:
             continue
-        expected = bool(np.any(beta > beta_max) or np.any(Xs[..., 3] < v_min))
-        assert samples_diverged(Xs, v_min, np.tan(beta_max)) == expected
+        expected = n_u > 0 and bool(np.any(beta > beta_max) or np.any(Xs[: n_u + 1, :, 3] < v_min))
+        assert [bool(v(0.0, n_u) & DIVERGED) for v in both] == [expected, expected]
         outcomes.append(expected)
     assert 0.2 < np.mean(outcomes) < 0.8
-    calm = np.zeros((2, 10, 8))
-    calm[..., 3] = 20.0
-    assert not samples_diverged(calm, v_min, np.tan(beta_max))
+    Xs[:] = 0.0
+    Xs[..., 3] = 20.0
+    assert [v(0.0, 2) for v in both] == [0, 0]
     for state in (3, 4):
-        bad = calm.copy()
-        bad[1, 4, state] = np.nan
-        assert samples_diverged(bad, v_min, np.tan(beta_max))
+        Xs[1, 4, state] = np.nan
+        assert [v(0.0, 2) & DIVERGED for v in both] == [DIVERGED, DIVERGED]
+        Xs[1, 4, state] = 20.0 if state == 3 else 0.0
+
+
+def test_the_compiled_verdict_is_numpys(tmp_path):
+    """Random plans with slack near the tolerance, NaN in g, Z or the merit, every first infeasible node: the C
+    verdict gives numpy's flags and slacks, NaN included."""
+    rng = np.random.default_rng(11)
+    for first_far in (1, 3, 7):
+        Z, g, Xs, (fast, slow) = _verdicts(tmp_path, 6, 4, first_far)
+        for trial in range(3000):
+            Z[:] = rng.normal(size=Z.shape)
+            g[:] = rng.uniform(0.0, 1.8, g.shape)
+            Xs[:] = 0.0
+            Xs[..., 3] = rng.uniform(0.5, 30.0, Xs.shape[:2])
+            Xs[..., 4] = rng.normal(0, 5.0, Xs.shape[:2])
+            merit = float(rng.normal())
+            pick = trial % 5
+            if pick == 1:
+                g[rng.integers(g.size)] = np.nan
+            elif pick == 2:
+                Z[rng.integers(Z.shape[0]), rng.integers(8)] = np.inf
+            elif pick == 3:
+                merit = np.nan
+            n_u = int(rng.integers(0, 7))
+            flags = fast(merit, n_u), slow(merit, n_u)
+            assert flags[0] == flags[1], (trial, flags)
+            if not flags[0] & 1:
+                np.testing.assert_array_equal(fast.slack, slow.slack)

@@ -5,7 +5,8 @@ Everything nonlinear of a step (the sample trajectories and their step Jacobians
 moments, the residuals, the merit) is one generated function (``condensed``); the block recursion of
 the sensitivities, the Gauss-Newton rows, the Hessian J'J, the gradient and the QP's constraint rows and
 bounds run in compiled C (``condense``), which writes them into the QP's buffers. The line search evaluates a
-second generated function, value-only, bound to the same inputs: each trial writes only U.
+second generated function, value-only, bound to the same inputs: each trial writes only U. The verdict on the
+accepted plan (finite, slacks, a diverged sample, infeasible) is one more pass of C (``verdict``).
 
 On this tracking problem the full Gauss-Newton step is not always a contraction: where the plan lags
 far behind an accelerating reference, the neglected second-order term makes the GN iteration diverge
@@ -28,17 +29,10 @@ from asnmpc.control.solver.condense import Condenser
 from asnmpc.control.solver.condensed import input_weights, linearization_function, merit_function, sqrt_output_weights
 from asnmpc.control.solver.qp import SoftQp
 from asnmpc.control.solver.trajectory import batched_step, chain_rows
+from asnmpc.control.solver.verdict import DIVERGED, FAR_SLACK, NOT_FINITE, Limits, Verdict
 from asnmpc.fastcall import FastCall
 from asnmpc.vehicle.model import NU, NX
 from asnmpc.vehicle.params import VehicleParams
-
-
-def samples_diverged(Xs: np.ndarray, v_lon_min: float, tan_sideslip_max: float) -> bool:
-    """Whether a sample of ``Xs`` (..., 8) left the physical range: v_lon below ``v_lon_min`` (m/s, > 0), or
-    a sideslip |atan2(v_lat, v_lon)| above the limit, i.e. |v_lat| > tan(limit) v_lon (no arctangent: v_lon > 0
-    there). A NaN speed fails both comparisons (the minimum of speeds with a NaN is NaN), so it counts as diverged."""
-    v_lon, v_lat = Xs[..., 3], Xs[..., 4]
-    return not (v_lon.min() >= v_lon_min and (np.abs(v_lat) <= tan_sideslip_max * v_lon).all())
 
 
 @dataclass
@@ -81,6 +75,8 @@ class StructuredRti:
         s = self.s = settings
         self.stochastic = stochastic
         N = s.N
+        limits = Limits(s.infeasible_from_node, s.infeasible_slack_tol, s.v_lon_min_mps, float(np.tan(s.sideslip_max_rad)))
+        limits.check(N)  # before anything is compiled
         self.pce = Pce.build(s.n_samples, 3, s.pce_degree, s.pce_points) if stochastic else None
         n_s = s.n_samples if stochastic else 0
         kind = "snmpc" if stochastic else "nmpc"
@@ -109,7 +105,8 @@ class StructuredRti:
         nv = NU * N
         self._u_lb = np.tile([vehicle.jerk_min, -vehicle.omega_max], N)
         self._u_ub = np.tile([vehicle.jerk_max, vehicle.omega_max], N)
-        self._tan_sideslip = float(np.tan(s.sideslip_max_rad))
+        _, g_val, _, Z_val, Xs_val = self._val
+        self.verdict = Verdict(N, n_s, Z_val, g_val, Xs_val, limits, cache_dir, s.cflags, s.compile)
         self.qp = SoftQp(nv, N, N, s.slack_l1, s.slack_l2, s.qp_iter_limit, s.qp_time_limit_s)
         self.condense.bind_qp(self._U_in, self._res, self.g, self._Z, self._u_lb, self._u_ub, vehicle.delta_max, self.qp)
 
@@ -187,7 +184,7 @@ class StructuredRti:
         # The inputs other than U are still in place from ``linearize``.
         dU, U_try = qp.d, self._U_in
         alpha = 1.0
-        merit_out, g_try, var_try, Z_try, Xs_try = self._val
+        merit_out, g_try, var_try, Z_try, _ = self._val
         for _ in range(s.line_search_steps + 1):
             np.multiply(dU, alpha, out=U_try)
             U_try += U_flat
@@ -197,17 +194,13 @@ class StructuredRti:
                 break
             alpha *= 0.5
         t_ls = time.perf_counter()
-        if not (np.isfinite(merit) and np.isfinite(Z_try).all()):
+        flags = self.verdict(merit, n_u)  # (a non-finite sample makes Z non-finite)
+        if flags & NOT_FINITE:
             return self._fail(U, "nan", merit0, t0, t_lin, t_build, t_qp, exitflag, iters)
-        slack = np.maximum(g_try - 1.0, 0.0)
-        diverged = False
-        if n_u > 0:  # (the rest of a non-finite sample made Z non-finite above)
-            diverged = samples_diverged(Xs_try[: n_u + 1], s.v_lon_min_mps, self._tan_sideslip)
-        far = slack[s.infeasible_from_node - 1 :]
-        status = "infeasible" if diverged or (far.size and far.max() > s.infeasible_slack_tol) else "ok"
         return RtiResult(
-            U=U_try.reshape(N, NU).T.copy(), status=status, slack=slack, g=g_try.copy(), var_h=var_try.copy(), Z=Z_try.T.copy(),
-            cost=merit, diverged=diverged, alpha=alpha, qp_exitflag=int(exitflag), qp_iterations=iters,
+            U=U_try.reshape(N, NU).T.copy(), status="infeasible" if flags & (DIVERGED | FAR_SLACK) else "ok", slack=self.verdict.slack.copy(),
+            g=g_try.copy(), var_h=var_try.copy(), Z=Z_try.T.copy(),
+            cost=merit, diverged=bool(flags & DIVERGED), alpha=alpha, qp_exitflag=int(exitflag), qp_iterations=iters,
             eval_ms=(t_build - t0 + t_ls - t_qp) * 1e3, qp_ms=(t_qp - t_build) * 1e3,
             timings={"linearize_ms": (t_lin - t0) * 1e3, "build_ms": (t_build - t_lin) * 1e3, "line_search_ms": (t_ls - t_qp) * 1e3},
         )
