@@ -222,10 +222,12 @@ def eval_(
               "infeasible calls": r.infeasible_calls, "laps": r.laps_completed, "early stops": r.early_stops,
               f"gain over {reference} [%]": with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi),
               "violations difference": with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi),
-              "verdict": r.verdict}
+              "verdict": r.verdict,
+              "return difference": with_interval(r.return_diff, r.return_diff_ci_lo, r.return_diff_ci_hi, spec="+.1f")}
              for r in summary.itertuples()]
     console.print(_table(f"eval: mean over seeds (± 95 % half-width); paired by seed against {reference}: the gain in max |e_lat| "
-                         "and the difference in true-h violations per run, with their 95 % intervals, and the verdict on both", shown))
+                         "and the difference in true-h violations per run, with their 95 % intervals, the verdict on both, and the "
+                         "difference in the episode return (the paper's reward, Eq. 6, summed over the run)", shown))
     if (folder / "recovery.csv").is_file():
         import pandas as pd
 

@@ -89,6 +89,12 @@ def test_summary_gain_is_paired_by_seed():
     sm = summarize(runs, reference="asnmpc").set_index("controller")
     assert sm.loc["ssnmpc", "improvement_max_e_lat_pct"] == pytest.approx(-100.0) and sm.loc["ssnmpc", "violations_diff"] == pytest.approx(-2.5)
     assert set(sm["reference"]) == {"asnmpc"} and np.isnan(sm.loc["asnmpc", "improvement_max_e_lat_pct"])
+    assert sm["return_diff"].isna().all()  # runs without an episode return (an old folder)
+    runs["episode_return"] = [10.0, 20.0, 12.0, 25.0, 999.0]
+    sm = summarize(runs).set_index("controller")
+    assert sm.loc["asnmpc", "return_diff"] == pytest.approx(3.5)  # (2 + 5) / 2, seed 2 unpaired
+    assert (sm.loc["asnmpc", "return_diff_ci_lo"], sm.loc["asnmpc", "return_diff_ci_hi"]) == pytest.approx((2.0, 5.0))
+    assert sm.loc["ssnmpc", "episode_return"] == pytest.approx(15.0) and np.isnan(sm.loc["ssnmpc", "return_diff"])
 
 
 @pytest.mark.parametrize("tracking", [1, 0, -1])
@@ -140,11 +146,13 @@ def test_the_report_judges_each_variant_agent_against_the_standard_one(tmp_path,
     e = [1.0, 1.5, 2.0, 1.2]
     runs = pd.DataFrame([run("asnmpc", "inaccurate", s, x, 10 + s) for s, x in enumerate(e)]
                         + [run(variant, "inaccurate", s, 0.9 * x, 7 + s) for s, x in enumerate(e)])
+    runs["episode_return"] = np.where(runs.controller == variant, 21.5, 20.0)  # 1.5 more on every seed
     (tmp_path / "plots").mkdir()
     report = write_report(tmp_path, runs, summarize(runs)).read_text()
     assert f"## {VARIANTS[variant]} (`{variant}`) against the standard agent" in report
     assert report.count("against the standard agent") == 1
-    assert "| inaccurate | monteblanco | 4 | 1.425, 1.282 | 10.0 % [10.0, 10.0] | 11.5, 8.5 | -3.0 [-3.0, -3.0] |" in report
+    assert ("| inaccurate | monteblanco | 4 | 1.425, 1.282 | 10.0 % [10.0, 10.0] | 11.5, 8.5 | -3.0 [-3.0, -3.0] | better | "
+            "+1.5 [1.5, 1.5] |") in report
     alone = runs[runs.controller == "asnmpc"]
     assert "against the standard agent" not in write_report(tmp_path, alone, summarize(alone)).read_text()
 
@@ -276,6 +284,34 @@ def test_eval_writes_tables_logs_and_plots(eval_folder):
     assert {p.name.split("oval_")[1] for p in pngs} == {"deviations.png", "gg.png", "heatmap.png", "status.png", "boxplot.png"}
     assert all(p.stat().st_size > 5000 for p in pngs)
     assert "gain over ssnmpc" in stdout and "nmpc" in stdout
+
+
+def test_the_episode_return_is_the_papers_reward_summed_over_the_runs_intervals(eval_folder):
+    """Each SNMPC run's ``episode_return`` is Eq. 6 recomputed from its log: per interval of the agent's switching
+    time, -A if a call was not ok, 0 if the true h exceeded 1 + tolerance, else A exp(-max |e_lat| / sigma_lat);
+    the NMPC, which runs outside the environment, has none, and neither has its paired difference."""
+    import yaml
+
+    folder, stdout = eval_folder
+    runs = pd.read_csv(folder / "runs.csv").set_index(["controller", "seed"])
+    summary = pd.read_csv(folder / "summary.csv").set_index("controller")
+    for seed in (0, 1):
+        job = folder / "jobs" / f"ssnmpc__accurate__oval__s{seed}"
+        cfg = yaml.safe_load((job / "config.yaml").read_text())
+        rl, mpc = cfg["rl"], cfg["controller"]["mpc"]
+        n = int(round(rl["switch_fraction"] * mpc["N"] * mpc["Ts"] / cfg["sim"]["dt"]))
+        log = pd.read_parquet(job / "log.parquet")
+        expected = 0.0
+        for k in range(0, len(log), n):
+            part = log.iloc[k : k + n]
+            if (part.status != "ok").any():
+                expected -= rl["reward_A"]
+            elif not (part.h > 1 + cfg["sim"]["h_tolerance"]).any():
+                expected += rl["reward_A"] * np.exp(-part.e_lat.abs().max() / rl["sigma_lat_m"])
+        assert len(log) > n and runs.loc[("ssnmpc", seed), "episode_return"] == pytest.approx(expected, rel=1e-12)
+        assert np.isnan(runs.loc[("nmpc", seed), "episode_return"])
+    assert np.isnan(summary.loc["nmpc", "return_diff"]) and summary.loc["ssnmpc", "episode_return"] > 0
+    assert "return difference" in stdout
 
 
 def test_every_controller_faces_the_same_noise(eval_folder):

@@ -74,15 +74,17 @@ def _variant_section(runs: pd.DataFrame, variant: str) -> list[str]:
     lines = ["", f"## {VARIANTS[variant]} (`{variant}`) against the standard agent (`{STANDARD}`)", "",
              f"Paired by seed: the gain in mean max |e_lat| (positive = `{variant}` tracks closer) and the difference in true-h",
              "violations per run (negative = fewer), each with its bootstrap 95 % interval; the verdict counts an axis where",
-             "its interval excludes zero (better: better on one, worse on none).", "",
-             f"| scenario | track | seeds | max abs e_lat (m): {STANDARD}, {variant} | gain | violations per run: {STANDARD}, {variant} | difference | verdict |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "its interval excludes zero (better: better on one, worse on none). Beside it, the difference in the episode",
+             "return (the paper's reward, Eq. 6, summed over the run: what the agents are trained on).", "",
+             f"| scenario | track | seeds | max abs e_lat (m): {STANDARD}, {variant} | gain | violations per run: {STANDARD}, {variant} | difference | verdict | return difference |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (sc, tr), r in vs.loc[variant].iterrows():
         std = vs.loc[(STANDARD, sc, tr)]
         gain = with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi, unit=" %")
         diff = with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi, spec="+.1f")
+        ret = with_interval(r.return_diff, r.return_diff_ci_lo, r.return_diff_ci_hi, spec="+.1f")
         lines.append(f"| {sc} | {tr} | {r.seeds} | {std.max_abs_e_lat_m:.3f}, {r.max_abs_e_lat_m:.3f} | {gain} | "
-                     f"{std.constraint_violations:.1f}, {r.constraint_violations:.1f} | {diff} | {r.verdict} |")
+                     f"{std.constraint_violations:.1f}, {r.constraint_violations:.1f} | {diff} | {r.verdict} | {ret} |")
     return lines
 
 

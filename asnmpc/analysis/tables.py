@@ -13,6 +13,9 @@ from asnmpc.sim.metrics import SUMMARY_KEYS
 KEYS = ["controller", "scenario", "track", "seed"]
 REFERENCE = "ssnmpc"  # the controller gains are paired against unless told otherwise
 METRICS = [k for k in SUMMARY_KEYS if k not in ("stop_reason", "lap_completed", "lap_time_s")]
+# The run's sum of the paper's interval reward (Eq. 6, what the agent is trained on), for the runs through the
+# RL environment (every SNMPC); absent for the NMPC.
+RETURN = "episode_return"
 
 
 def collect_runs(jobs_dir: Path) -> pd.DataFrame:
@@ -102,10 +105,12 @@ def with_interval(value: float, lo: float, hi: float, spec: str = ".1f", unit: s
 
 
 def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
-    """Aggregate per (controller, scenario, track): mean and CI of each metric, completed laps, stops,
-    and, paired by seed against ``reference`` (seeds both have), the improvement in max |e_lat| (%), the
-    difference in true-h violations per run (this controller's minus the reference's) and their ``verdict``."""
+    """Aggregate per (controller, scenario, track): mean and CI of each metric and of the episode return, completed
+    laps, stops, and, paired by seed against ``reference`` (seeds both have), the improvement in max |e_lat| (%), the
+    difference in true-h violations per run (this controller's minus the reference's), their ``verdict``, and the
+    difference in the episode return (NaN where either run has none: the NMPC, or a folder from before it was kept)."""
     out = []
+    runs = runs if RETURN in runs else runs.assign(**{RETURN: np.nan})
     for (c, sc, tr), g in runs.groupby(["controller", "scenario", "track"], sort=True):
         row = {"controller": c, "scenario": sc, "track": tr, "seeds": len(g), "reference": reference}
         for m in METRICS:
@@ -114,14 +119,19 @@ def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
             row[f"{m}_ci95"] = ci
         row["laps_completed"] = int(g["lap_completed"].sum())
         row["early_stops"] = ";".join(sorted(set(g.loc[g["stop_reason"] != "duration", "stop_reason"]))) or ""
+        row[RETURN], row[f"{RETURN}_ci95"] = mean_ci(g[RETURN].to_numpy(dtype=float))
         ref = runs[(runs.controller == reference) & (runs.scenario == sc) & (runs.track == tr)]
-        paired = g.merge(ref[["seed", "max_abs_e_lat_m", "constraint_violations"]], on="seed", suffixes=("", "_ref"))
-        gain = diff = (np.nan, np.nan, np.nan)
+        paired = g.merge(ref[["seed", "max_abs_e_lat_m", "constraint_violations", RETURN]], on="seed", suffixes=("", "_ref"))
+        gain = diff = ret = (np.nan, np.nan, np.nan)
         if len(paired) and c != reference:
             gain = paired_bootstrap(paired["max_abs_e_lat_m_ref"].to_numpy(), paired["max_abs_e_lat_m"].to_numpy())
             diff = paired_difference(paired["constraint_violations_ref"].to_numpy(), paired["constraint_violations"].to_numpy())
+            both = paired[[f"{RETURN}_ref", RETURN]].astype(float).dropna()
+            if len(both):
+                ret = paired_difference(both[f"{RETURN}_ref"].to_numpy(), both[RETURN].to_numpy())
         row.update(zip(("improvement_max_e_lat_pct", "improvement_ci_lo", "improvement_ci_hi"), gain))
         row.update(zip(("violations_diff", "violations_diff_ci_lo", "violations_diff_ci_hi"), diff))
+        row.update(zip(("return_diff", "return_diff_ci_lo", "return_diff_ci_hi"), ret))
         row["verdict"] = verdict(gain[1], gain[2], diff[1], diff[2])
         out.append(row)
     return pd.DataFrame(out)

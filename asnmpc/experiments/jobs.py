@@ -161,12 +161,14 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
         env = build_env(cfg)
         model = load_policy(policy, env.layout()) if policy is not None else None
         obs, _ = env.reset(seed=cfg.seed, options={"noise_seed": cfg.seed, "start_s": cfg.sim.start_s})
-        done = False
+        done, episode_return = False, 0.0
         while not done:
             action = model.predict(obs, deterministic=True)[0] if model is not None else 0  # adapt=none: one action
-            obs, _, term, trunc, _ = env.step(action)
+            obs, reward, term, trunc, _ = env.step(action)
+            episode_return += reward
             done = term or trunc
         result = env.loop.result()
+        result.summary["episode_return"] = episode_return
     folder.mkdir(parents=True, exist_ok=True)
     write_text_atomic(folder / "config.yaml", to_yaml(node))
     write_atomic(folder / "log.parquet", lambda p: result.log.to_parquet(p, index=False))
