@@ -87,6 +87,7 @@ CASES = [
     (["bench", "--calls", "0"], "--calls"),
     (["train", "--n-envs", "0"], "--n-envs"),
     (["train", "ppo.n_steps=0"], "ppo.n_steps"),
+    (["train", "ppo.eval_score=median"], "ppo.eval_score"),
     (["train", "ppo.init_policy=nosuch"], "ppo.init_policy=nosuch: no such agent or policy file"),
     (["train", "ppo.eval_scenarios=[inaccurate,nosuch]"], "ppo.eval_scenarios: unknown scenario 'nosuch'"),
     (["train", "ppo.eval_violation_penalty_m=-0.1"], "ppo.eval_violation_penalty_m: expected >= 0 (m)"),

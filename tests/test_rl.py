@@ -262,16 +262,23 @@ def test_evaluation_scores_the_same_seeds_every_time(tmp_path):
     rows = pd.read_csv(tmp_path / "eval.csv")
     assert len(rows) == 2 and rows.iloc[0].equals(rows.iloc[1])
     r = rows.iloc[0]
-    violated = []
+    violated, returns = [], []
     for i in range(2):  # DummyVecEnv.seed(5) seeds its worker i with 5 + i
         env = build_env(eval_cfg)
         obs, _ = env.reset(seed=5 + i)
-        count, done = 0, False
+        count, total, done = 0, 0.0, False
         while not done:
-            obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
-            count, done = count + info["violated"], terminated or truncated
+            obs, reward, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+            count, total, done = count + info["violated"], total + reward, terminated or truncated
         violated.append(count)
+        returns.append(total)
     assert r.violated_intervals == pytest.approx(np.mean(violated)) and 0 < r.violated_intervals < 8
+    assert r.eval_return == pytest.approx(np.mean(returns))
+    by_return = SeededEval(DummyVecEnv([lambda: build_env(eval_cfg)] * 2), tmp_path / "by_return", 1, 2, 5, SelectionScore(by="return"))
+    (tmp_path / "by_return").mkdir()
+    by_return.init_callback(model)
+    by_return.on_step()
+    assert pd.read_csv(tmp_path / "by_return" / "eval.csv").iloc[0].score == pytest.approx(-np.mean(returns))
     assert r.score == pytest.approx(r.mean_max_abs_e_lat_m + 10.0 * r.early_stops / 2 + 0.05 * r.violated_intervals
                                     + 0.3 * r.infeasible_intervals) and r.mean_max_abs_e_lat_m > 0
     assert (tmp_path / "best.zip").is_file() and json.loads((tmp_path / "eval.json").read_text())["best_score"] == pytest.approx(r.score)
@@ -292,7 +299,8 @@ def test_evaluation_counts_each_episodes_intervals_on_its_own_worker(tmp_path):
         cb._log_success_callback({"i": i, "info": info, "done": done}, {})
     expected = [[0.5, 0, 2, 1], [2.0, 1, 1, 1], [0.2, 0, 0, 0]]  # max |e_lat|, early, violated, infeasible
     np.testing.assert_allclose(np.array(cb._episodes), expected)
-    assert SelectionScore(10.0, 0.1, 1.0)(*np.array(expected).T) == pytest.approx(2.7 / 3 + 10 / 3 + 0.1 * 3 / 3 + 1.0 * 2 / 3)
+    assert SelectionScore(10.0, 0.1, 1.0)(*np.array(expected).T, 12.5) == pytest.approx(2.7 / 3 + 10 / 3 + 0.1 * 3 / 3 + 1.0 * 2 / 3)
+    assert SelectionScore(10.0, 0.1, 1.0, by="return")(*np.array(expected).T, 12.5) == -12.5  # the weights do not enter
 
 
 def test_an_older_evaluation_file_gains_the_interval_columns(tmp_path):

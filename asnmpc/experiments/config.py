@@ -115,6 +115,9 @@ class PpoConfig:
     eval_early_stop_penalty_m: float = 10.0
     eval_violation_penalty_m: float = 0.0
     eval_infeasible_penalty_m: float = 0.0
+    # Or rank by the mean episode return (the paper's reward, which weighs violations and infeasible calls itself):
+    # ``return``; the default ``e_lat`` is the score above.
+    eval_score: str = "e_lat"
     # Raise the fixed values' actions (controller.mpc kappa, n_u) in the untrained policy by this logit, so
     # that exploration starts at the static SNMPC. Measured (both, 8,192 steps, 3 evaluation seeds): 1.42 m
     # with 2, 2.48 m with 0 (sSNMPC 1.425 m).

@@ -20,7 +20,7 @@ from asnmpc.experiments.jobs import with_scenario
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import load_policy, widened_params, write_layout
 from asnmpc.rl.ppo import check_train_executor, train
-from asnmpc.rl.selection import SelectionScore
+from asnmpc.rl.selection import SCORES, SelectionScore
 
 EVAL_SEED = 12345
 
@@ -52,14 +52,17 @@ def initial_policy(init_policy: str, layout: dict, net_arch: list[int]) -> dict:
 
 
 def selection_score(cfg: AppConfig) -> SelectionScore:
-    """The score that picks ``best.zip`` from ``ppo``'s penalties; a negative one is a ``UserError``."""
+    """The score that picks ``best.zip``: ``ppo.eval_score`` with ``ppo``'s penalties; a negative penalty or an
+    unknown score is a ``UserError``."""
     p = cfg.ppo
     penalties = {"eval_early_stop_penalty_m": p.eval_early_stop_penalty_m, "eval_violation_penalty_m": p.eval_violation_penalty_m,
                  "eval_infeasible_penalty_m": p.eval_infeasible_penalty_m}
     for key, value in penalties.items():
         if value < 0:
             raise UserError(f"ppo.{key}: expected >= 0 (m), got {value}")
-    return SelectionScore(*penalties.values())
+    if p.eval_score not in SCORES:
+        raise UserError(f"ppo.eval_score: expected one of {', '.join(SCORES)}, got '{p.eval_score}'")
+    return SelectionScore(*penalties.values(), by=p.eval_score)
 
 
 def evaluation_configs(cfg: AppConfig) -> list[AppConfig]:

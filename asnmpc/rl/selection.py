@@ -15,19 +15,32 @@ from asnmpc.rl.checkpoint import save_model_atomic
 from asnmpc.rl.records import append_eval_row
 
 
+SCORES = ("e_lat", "return")
+
+
 @dataclass(frozen=True)
 class SelectionScore:
-    """How an evaluation ranks policies (lower is better), in metres: the mean over episodes of the max |e_lat|,
-    plus ``early_stop_m`` per early-stopped episode (off the track, a NaN) and ``violated_interval_m`` and
-    ``infeasible_interval_m`` per interval (one agent step) with a true-h violation or an infeasible SNMPC call,
-    each averaged over the episodes. All zero but the first: the max |e_lat| with early stops alone."""
+    """How an evaluation ranks policies (lower is better).
+
+    ``by="e_lat"``, in metres: the mean over episodes of the max |e_lat|, plus ``early_stop_m`` per early-stopped
+    episode (off the track, a NaN) and ``violated_interval_m`` and ``infeasible_interval_m`` per interval (one
+    agent step) with a true-h violation or an infeasible SNMPC call, each averaged over the episodes. All zero
+    but the first: the max |e_lat| with early stops alone.
+
+    ``by="return"``: minus the mean episode return, the paper's reward (Eq. 6) that the agent is trained on, which
+    weighs tracking, violations and infeasible calls per interval by itself (the weights above are not used).
+    """
 
     early_stop_m: float = 10.0
     violated_interval_m: float = 0.0
     infeasible_interval_m: float = 0.0
+    by: str = "e_lat"
 
-    def __call__(self, e_lat: np.ndarray, early: np.ndarray, violated: np.ndarray, infeasible: np.ndarray) -> float:
-        """The score of episodes with these max |e_lat| (m), early-stop flags and interval counts."""
+    def __call__(self, e_lat: np.ndarray, early: np.ndarray, violated: np.ndarray, infeasible: np.ndarray, mean_return: float) -> float:
+        """The score of episodes with these max |e_lat| (m), early-stop flags and interval counts, and this mean
+        episode return."""
+        if self.by == "return":
+            return -float(mean_return)
         return float(np.mean(e_lat) + self.early_stop_m * np.mean(early) + self.violated_interval_m * np.mean(violated)
                      + self.infeasible_interval_m * np.mean(infeasible))
 
@@ -83,7 +96,7 @@ class SeededEval(EvalCallback):
         if due:
             n = int(self.num_timesteps)
             e_lat, early, violated, infeasible = np.array(self._episodes, dtype=float).T
-            score = self.score(e_lat, early, violated, infeasible)
+            score = self.score(e_lat, early, violated, infeasible, float(self.last_mean_reward))
             append_eval_row(self.folder / "eval.csv", [n, float(self.last_mean_reward), float(np.mean(e_lat)), int(early.sum()),
                                                         float(np.mean(violated)), float(np.mean(infeasible)), score])
             if score < self.best_score:
