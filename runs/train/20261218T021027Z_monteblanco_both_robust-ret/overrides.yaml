@@ -1,0 +1,15 @@
+- adapt=both
+- controller=snmpc
+- disturbance=paper
+- ppo.total_steps=100000
+- controller=snmpc
+- disturbance=paper
+- ppo.init_policy=both
+- rl.assumption_factor=[0.25,3]
+- rl.assumption_redraw=period
+- ppo.eval_every=4096
+- ppo.checkpoint_every=2048
+- ppo.eval_episodes=6
+- ppo.eval_scenarios=[inaccurate,inaccurate-low,inaccurate-high]
+- ppo.eval_score=return
+- tag=robust-ret
