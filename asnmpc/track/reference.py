@@ -71,15 +71,15 @@ class ArcLengthPlanner:
         self.dt = dt
         self.horizon_s = (n_points - 1) * dt
         self.projector = projector or Projector(track)
-        self._t_pts = np.concatenate([[0.0], np.cumsum(track.ds / track.v_ref)])  # time to reach point i from point 0
-        self._T = float(self._t_pts[-1])
+        t_pts = np.concatenate([[0.0], np.cumsum(track.ds / track.v_ref)])  # time to reach point i from point 0
+        self._T = float(t_pts[-1])
         self._frac = np.linspace(0.0, 1.0, n_points)
         laps = int(np.ceil(self.horizon_s / self._T)) + 1  # the window may run over the start line, even twice
-        self._t_ext = np.concatenate([self._t_pts[:-1] + k * self._T for k in range(laps + 1)])
+        t_ext = np.concatenate([t_pts[:-1] + k * self._T for k in range(laps + 1)])
         self._s_ext = np.concatenate([track.s + k * track.length for k in range(laps + 1)])
         # The searches of a step run on lists: bisect on Python floats, the same answers as np.searchsorted's.
-        self._s_pts_list, self._t_ext_list = track.s.tolist(), self._t_ext.tolist()
-        self._x_list, self._y_list, self._t_pts_list = track.x.tolist(), track.y.tolist(), self._t_pts.tolist()
+        self._s_pts_list, self._t_ext_list = track.s.tolist(), t_ext.tolist()
+        self._x_list, self._y_list, self._t_pts_list = track.x.tolist(), track.y.tolist(), t_pts.tolist()
         self._key: tuple[int, int] | None = None
         self._line: ReferenceWindow | None = None  # the window of the ends ``_key``, its yaw along the line
         self._last: tuple[int, ReferenceWindow] | None = None  # its last turns and the window turned by them

@@ -39,12 +39,12 @@ class Limits:
 
 class Verdict:
     """Binds the buffers of the accepted plan: ``Z`` (N+1, 8), ``g`` (N) and ``Xs`` (N+1, n_s, 8); ``__call__``
-    returns the flags and fills ``slack`` (N)."""
+    returns the flags and fills ``slack`` (N). ``limits`` are checked by the caller (``Limits.check``), before it
+    compiles anything."""
 
     def __init__(self, N: int, n_s: int, Z: np.ndarray, g: np.ndarray, Xs: np.ndarray, limits: Limits, cache_dir: Path,
                  flags: list[str], enabled: bool = True) -> None:
-        limits.check(N)
-        self.N, self.n_s, self.limits = N, n_s, limits
+        self.limits = limits
         self.Z, self.g, self.Xs = Z, g, Xs
         self.slack = np.zeros(N)
         lib = compiled_source(SOURCE, cache_dir, flags, enabled)
