@@ -74,13 +74,21 @@ def test_bench_rl_rows(tmp_path):
 
 
 def test_run_folders_claimed_at_once_are_distinct(tmp_path):
-    """Processes started in the same second (here: 8 at once) each get their own folder."""
+    """Processes started in the same second (here: 8 at once) each get their own folder.
+
+    The pool is closed and joined, not terminated: a SIGTERM sent to a worker still starting on a loaded machine
+    is lost when this process has a Python SIGTERM handler (Ray's, from an in-process ``--executor ray`` test),
+    and terminate() then waits for that worker forever."""
     import multiprocessing as mp
 
     from asnmpc.experiments.rundir import persistent_run_folder
 
-    with mp.get_context("fork").Pool(8) as pool:
+    pool = mp.get_context("fork").Pool(8)
+    try:
         folders = pool.starmap(persistent_run_folder, [(tmp_path, "simulate", "modena")] * 8)
+    finally:
+        pool.close()
+        pool.join()
     assert len(set(folders)) == 8 and all(f.is_dir() for f in folders)
     assert sorted(p.name for p in (tmp_path / "simulate").iterdir()) == sorted(f.name for f in folders)
 
