@@ -351,6 +351,13 @@ def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
     p, record = training_status(tmp_path, window=0.1)  # 100,000 is not in the last 10 % of 120,000 steps
     assert p.plateaued and record["checkpoint step"] == 120000 and record["best step"] == 100000
     assert plateau_verdict(tmp_path, p, 0.1).startswith("plateaued: ")
+    assert record["best evaluation"] == "score 1.300 m" and "(score 1.300 m)" in plateau_verdict(tmp_path, p, 0.1)
+    # Selected by the return (ppo.eval_score=return), the scores are minus the mean return, and read as returns.
+    (tmp_path / "config.yaml").write_text("ppo:\n  eval_score: return\n")
+    evals = pd.read_csv(tmp_path / "eval.csv")
+    evals.assign(score=-evals.eval_return).to_csv(tmp_path / "eval.csv", index=False)
+    p, record = training_status(tmp_path, window=0.1)
+    assert record["first evaluation"] == "mean return 10.000" and "(mean return 12.000)" in plateau_verdict(tmp_path, p, 0.1)
 
 
 def test_rewinding_the_logs_to_a_checkpoint_keeps_their_rows_up_to_it_and_their_line_endings(tmp_path):

@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 
 import pandas as pd
+from omegaconf import OmegaConf
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
@@ -72,6 +73,18 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = Fals
     return dest
 
 
+def selected_by_return(folder: Path) -> bool:
+    """Whether ``folder``'s evaluations score minus the mean episode return (``ppo.eval_score=return`` in its
+    config.yaml), not max |e_lat| in metres (the default, and every folder from before the option)."""
+    config = Path(folder) / "config.yaml"
+    return config.is_file() and OmegaConf.select(OmegaConf.load(config), "ppo.eval_score", default="e_lat") == "return"
+
+
+def score_text(score: float, by_return: bool) -> str:
+    """An evaluation's score as a user reads it: the mean return, or the score in metres."""
+    return f"mean return {-score:.3f}" if by_return else f"score {score:.3f} m"
+
+
 def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: float = PLATEAU_WINDOW) -> tuple[Plateau, dict]:
     """Where the training in ``folder`` (a run folder or a shipped agent) stands: the stopping rule on its
     ``eval.csv`` over the steps of its checkpoint (or of its last evaluation), and a record of the checkpoint,
@@ -93,8 +106,8 @@ def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: fl
         "checkpoint step": "none" if checkpoint is None else checkpoint,
         "evaluations": int(evals.score.notna().sum()),
         "last evaluation step": int(evals.num_timesteps.max()),
-        "first score (m)": float(evals.score.dropna().iloc[0]),
-        "best score (m)": p.best_score,
+        "first evaluation": score_text(float(evals.score.dropna().iloc[0]), selected_by_return(folder)),
+        "best evaluation": score_text(p.best_score, selected_by_return(folder)),
         "best step": p.best_step,
         "best mean max abs e_lat (m)": float(best.mean_max_abs_e_lat_m),
         "best early stops": int(best.early_stops),
@@ -110,7 +123,7 @@ def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: fl
 
 def plateau_verdict(folder: Path, p: Plateau, window: float = PLATEAU_WINDOW) -> str:
     """One line: whether the training has plateaued by the rule, and if not how to go on to where it can."""
-    where = f"the best evaluation (score {p.best_score:.3f} m) is at step {p.best_step:,} of {p.steps:,}"
+    where = f"the best evaluation ({score_text(p.best_score, selected_by_return(folder))}) is at step {p.best_step:,} of {p.steps:,}"
     if p.plateaued:
         return f"plateaued: {where}, and none of the last {window:.0%} of the steps beat it"
     return f"not plateaued: {where}; go on with asnmpc train --resume {folder} --steps {p.steps_needed}"
