@@ -102,12 +102,13 @@ def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: fl
     checkpoint = int(json.loads(state.read_text())["num_timesteps"]) if state.is_file() else None
     p = plateau(evals, checkpoint, min_steps, window)
     best = evals[evals.num_timesteps == p.best_step].iloc[0]
+    by_return = selected_by_return(folder)
     record = {
         "checkpoint step": "none" if checkpoint is None else checkpoint,
         "evaluations": int(evals.score.notna().sum()),
         "last evaluation step": int(evals.num_timesteps.max()),
-        "first evaluation": score_text(float(evals.score.dropna().iloc[0]), selected_by_return(folder)),
-        "best evaluation": score_text(p.best_score, selected_by_return(folder)),
+        "first evaluation": score_text(float(evals.score.dropna().iloc[0]), by_return),
+        "best evaluation": score_text(p.best_score, by_return),
         "best step": p.best_step,
         "best mean max abs e_lat (m)": float(best.mean_max_abs_e_lat_m),
         "best early stops": int(best.early_stops),
