@@ -437,6 +437,30 @@ def test_training_under_wrong_assumptions_scales_the_true_sigmas(redraw):
     assert steps_alike == (redraw == "episode")  # the 0.5 s periods re-draw within an episode's steps
 
 
+def test_training_under_named_wrong_assumptions_mixes_them_with_the_factor():
+    """With ``rl.assumption_scenarios`` a share of the draws (one per 0.5 s re-draw here) assume one of those
+    scenarios' fixed sigma_w, the rest the true sigmas times the factor; share 0 and 1 give only one kind."""
+    fixed = {(0.8, 0.35, 0.035), (1.5, 1.5, 0.12)}
+
+    def kinds(share: float) -> list[str]:
+        env = _env("rl.assumption_factor=[2,2]", "rl.assumption_redraw=period", "disturbance.period_s=0.5",
+                   "rl.assumption_scenarios=[inaccurate,inaccurate-high]", f"rl.assumption_scenario_share={share}",
+                   "rl.random_start=false")
+        seen = []
+        env.reset(seed=3)
+        for _ in range(12):
+            true = env.loop.noise.sigma_at(env.loop.k)
+            assumed = tuple(float(v) for v in env.mpc.sigma_w)
+            scaled = np.allclose(assumed, 2.0 * np.array([true["v_lon"], true["v_lat"], true["psi_dot"]]))
+            seen.append("fixed" if assumed in fixed else "factor" if scaled else "neither")
+            env.step(env.action_space.sample())
+        return seen
+
+    mixed = kinds(0.5)
+    assert set(mixed) == {"fixed", "factor"}
+    assert set(kinds(0.0)) == {"factor"} and set(kinds(1.0)) == {"fixed"}
+
+
 class _FailsAtStep(gym.Wrapper):
     """An environment that raises on its ``k``-th step, as a worker that dies mid-rollout."""
 
@@ -554,7 +578,7 @@ def test_an_evaluation_of_an_agent_that_observes_the_estimate_runs_the_estimator
 def test_a_scenario_applied_to_a_config_is_the_config_composed_with_it(name):
     """``with_scenario`` on a composed config gives, field for field, the config that Hydra composes with the
     scenario (its noise preset, the SNMPC's assumption and name)."""
-    from asnmpc.experiments.jobs import with_scenario
+    from asnmpc.experiments.scenarios import with_scenario
 
     base = ["controller=snmpc", "controller.mpc.kappa=0.3", "track.name=oval", "seed=3"]
     plain, _ = compose_config(base)
@@ -568,16 +592,16 @@ def test_selection_episodes_take_the_scenarios_in_turn():
     cycling through the list, without the training's assumption factor; without it every episode has the
     training's own evaluation config."""
     from asnmpc.experiments.env_factory import evaluation_config
-    from asnmpc.experiments.jobs import with_scenario
+    from asnmpc.experiments.scenarios import with_scenario
     from asnmpc.experiments.train import evaluation_configs
 
-    robust = rl_overrides(["rl.assumption_factor=[0.25,3]", "ppo.eval_episodes=5"])
+    robust = rl_overrides(["rl.assumption_factor=[0.25,3]", "rl.assumption_scenarios=[inaccurate]", "ppo.eval_episodes=5"])
     cfg, _ = compose_config([*robust, "ppo.eval_scenarios=[inaccurate,inaccurate-low]"])
     cfgs = evaluation_configs(cfg)
     assert [c.scenario for c in cfgs] == ["inaccurate", "inaccurate-low", "inaccurate", "inaccurate-low", "inaccurate"]
     assert [c.controller.mpc.sigma_w for c in cfgs[:2]] == [[0.8, 0.35, 0.035], [0.25, 0.25, 0.02]]
-    assert all(c.controller.sigma_assumption == "fixed" and c.rl.assumption_factor == [] for c in cfgs)
-    assert all(c.rl == dataclasses.replace(evaluation_config(cfg).rl, assumption_factor=[]) for c in cfgs)
+    assert all(c.controller.sigma_assumption == "fixed" and c.rl.assumption_factor == c.rl.assumption_scenarios == [] for c in cfgs)
+    assert all(c.rl == dataclasses.replace(evaluation_config(cfg).rl, assumption_factor=[], assumption_scenarios=[]) for c in cfgs)
     assert cfgs[0] == with_scenario(dataclasses.replace(evaluation_config(cfg), rl=cfgs[0].rl), "inaccurate")
     plain, _ = compose_config(robust)
     assert evaluation_configs(plain) == [evaluation_config(plain)] * 5

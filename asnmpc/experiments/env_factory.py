@@ -13,6 +13,7 @@ from asnmpc.control.mpc import Mpc
 from asnmpc.errors import UserError
 from asnmpc.experiments.build import build_controller, build_loop, build_track, planning_ggv
 from asnmpc.experiments.config import AppConfig, compose_config
+from asnmpc.experiments.scenarios import with_scenario
 from asnmpc.rl.env import AsnmpcEnv
 from asnmpc.rl.spaces import ActionCodec
 from asnmpc.track.generator import random_layout
@@ -33,6 +34,7 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
     if not cfg.rl.time_limit_s > 0:
         raise UserError(f"rl.time_limit_s: expected > 0, got {cfg.rl.time_limit_s}")
     check_assumption_factor(cfg)
+    fixed = fixed_assumptions(cfg)
     if cfg.rl.observe_estimate and cfg.estimator.name == "none":
         raise UserError("rl.observe_estimate: the agent observes the online noise estimate, so it needs estimator=innovation (got estimator=none)")
     sim = dataclasses.replace(cfg.sim, duration_s=cfg.rl.time_limit_s, stop_at_lap=cfg.rl.stop_at_lap)
@@ -40,21 +42,41 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
     mpc = build_controller(cfg)
     assert isinstance(mpc, Mpc)
     codec = ActionCodec(cfg.adapt.mode, mpc.s.N, mpc.kappa, mpc.n_u)
-    return AsnmpcEnv(build_loop(cfg, mpc), cfg.rl, codec, track_source(cfg))
+    return AsnmpcEnv(build_loop(cfg, mpc), cfg.rl, codec, track_source(cfg), fixed)
 
 
 def check_assumption_factor(cfg: AppConfig) -> None:
-    """``rl.assumption_factor`` is empty or a range 0 < lo <= hi, and scales the accurate assumption only."""
+    """``rl.assumption_factor`` is empty or a range 0 < lo <= hi; it and ``rl.assumption_scenarios`` replace the
+    accurate assumption only."""
     f, redraw = list(cfg.rl.assumption_factor), cfg.rl.assumption_redraw
     if redraw not in ASSUMPTION_REDRAWS:
         raise UserError(f"rl.assumption_redraw: expected one of {', '.join(ASSUMPTION_REDRAWS)}, got '{redraw}'")
-    if not f:
-        return
-    if len(f) != 2 or not all(np.isfinite(f)) or not 0 < f[0] <= f[1]:
+    if f and (len(f) != 2 or not all(np.isfinite(f)) or not 0 < f[0] <= f[1]):
         raise UserError(f"rl.assumption_factor: expected a range [lo, hi] with 0 < lo <= hi, got {f}")
-    if cfg.controller.sigma_assumption != "accurate" or cfg.disturbance.name == "none":
-        raise UserError("rl.assumption_factor: scales the true sigmas, so it needs noise and controller.sigma_assumption=accurate "
-                        f"(got disturbance={cfg.disturbance.name}, controller.sigma_assumption={cfg.controller.sigma_assumption})")
+    for key, on in (("rl.assumption_factor", bool(f)), ("rl.assumption_scenarios", bool(cfg.rl.assumption_scenarios))):
+        if on and (cfg.controller.sigma_assumption != "accurate" or cfg.disturbance.name == "none"):
+            raise UserError(f"{key}: replaces the accurate assumption, so it needs noise and controller.sigma_assumption=accurate "
+                            f"(got disturbance={cfg.disturbance.name}, controller.sigma_assumption={cfg.controller.sigma_assumption})")
+
+
+def fixed_assumptions(cfg: AppConfig) -> list[list[float]]:
+    """The fixed sigma_w of each of ``rl.assumption_scenarios``: scenarios that fix the SNMPC's assumption
+    under the training's own noise, each drawn with probability ``rl.assumption_scenario_share`` in [0, 1]."""
+    names, share = list(cfg.rl.assumption_scenarios), cfg.rl.assumption_scenario_share
+    if not 0.0 <= share <= 1.0:
+        raise UserError(f"rl.assumption_scenario_share: expected a probability in [0, 1], got {share}")
+    fixed = []
+    for name in names:
+        try:
+            under = with_scenario(cfg, name)
+        except UserError as e:  # an unknown name, said with the key that holds it
+            raise UserError(f"rl.assumption_scenarios: {e}") from None
+        if under.controller.sigma_assumption != "fixed" or under.disturbance.name != cfg.disturbance.name:
+            raise UserError(f"rl.assumption_scenarios: scenario '{name}' must fix the SNMPC's sigma_w under the training's noise "
+                            f"(disturbance={cfg.disturbance.name}); it has controller.sigma_assumption={under.controller.sigma_assumption}, "
+                            f"disturbance={under.disturbance.name}")
+        fixed.append(list(under.controller.mpc.sigma_w))
+    return fixed
 
 
 def track_source(cfg: AppConfig) -> Callable[[np.random.Generator], Track] | None:

@@ -7,22 +7,20 @@ the same environment as training; the NMPC runs the plain closed loop.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.agents import shipped_policy
 from asnmpc.experiments.build import build_controller, build_loop, build_track, noise_free
-from asnmpc.experiments.config import AppConfig, check_effective, compose_config, to_yaml
+from asnmpc.experiments.config import check_effective, compose_config, to_yaml
 from asnmpc.experiments.controllers import CONTROLLERS, STATIC_PATTERN
 from asnmpc.experiments.env_factory import build_env, evaluation_config
-from asnmpc.paths import CONF_DIR
+from asnmpc.experiments.scenarios import scenario_overrides
 from asnmpc.rl.policy import LAYOUT, load_policy
 from asnmpc.rl.spaces import ESTIMATE_FIELDS
 
@@ -43,36 +41,6 @@ class Job:
     def group(self) -> tuple[str, str, str, str | None]:
         """The job without its seed: the runs a summary row aggregates."""
         return (self.controller, self.scenario, self.track, self.policy)
-
-
-def scenarios() -> list[str]:
-    """The scenario group's options (``conf/scenario/*.yaml``)."""
-    return sorted(p.stem for p in (CONF_DIR / "scenario").glob("*.yaml"))
-
-
-def scenario_overrides(name: str) -> list[str]:
-    """The override that selects scenario ``name`` (noise preset and SNMPC assumption, ``conf/scenario``)."""
-    if name not in scenarios():
-        raise UserError(f"unknown scenario '{name}' (known: {', '.join(scenarios())})")
-    return [f"scenario={name}"]
-
-
-def with_scenario(cfg: AppConfig, name: str) -> AppConfig:
-    """``cfg`` under scenario ``name``, as composing it would set it: its name, its noise (``disturbance``)
-    and the SNMPC's assumption (``controller.sigma_assumption``, and ``controller.mpc.sigma_w`` where the
-    scenario fixes it). For a config that was loaded rather than composed, e.g. a resumed training's."""
-    scenario, _ = compose_config(scenario_overrides(name))
-    data = yaml.safe_load((CONF_DIR / "scenario" / f"{name}.yaml").read_text()) or {}
-    controller = data.get("controller", {})
-    unknown = ({*data} - {"defaults", "scenario", "controller"}) | ({*controller} - {"sigma_assumption", "mpc"}) | (
-        {*controller.get("mpc", {})} - {"sigma_w"}) | {k for d in data.get("defaults", []) for k in d if k != "override /disturbance"}
-    if unknown:
-        raise ValueError(f"conf/scenario/{name}.yaml sets {sorted(unknown)}, which with_scenario does not apply")
-    mpc = cfg.controller.mpc
-    if "sigma_w" in controller.get("mpc", {}):
-        mpc = dataclasses.replace(mpc, sigma_w=list(scenario.controller.mpc.sigma_w))
-    return dataclasses.replace(cfg, scenario=scenario.scenario, disturbance=scenario.disturbance,
-                               controller=dataclasses.replace(cfg.controller, sigma_assumption=scenario.controller.sigma_assumption, mpc=mpc))
 
 
 def static_name(kappa: float, n_u: int) -> str:

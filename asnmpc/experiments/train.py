@@ -16,7 +16,7 @@ from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
 from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
-from asnmpc.experiments.jobs import with_scenario
+from asnmpc.experiments.scenarios import with_scenario
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import load_policy, widened_params, write_layout
 from asnmpc.rl.ppo import check_train_executor, train
@@ -68,16 +68,16 @@ def selection_score(cfg: AppConfig) -> SelectionScore:
 def evaluation_configs(cfg: AppConfig) -> list[AppConfig]:
     """The config of each of the ``ppo.eval_episodes`` selection episodes: the training's own noise and
     assumption (``evaluation_config``), or with ``ppo.eval_scenarios`` those scenarios in turn (their noise and
-    fixed or accurate assumption, no assumption factor), e.g. the inaccurate ones that a robust agent is judged
+    fixed or accurate assumption, no assumption factor or scenarios), e.g. the inaccurate ones that a robust agent is judged
     on; the episodes' seeds follow each other from ``EVAL_SEED``."""
     base = evaluation_config(cfg)
     names = list(cfg.ppo.eval_scenarios)
     if not names:
         return [base] * cfg.ppo.eval_episodes
-    plain = dataclasses.replace(base, rl=dataclasses.replace(base.rl, assumption_factor=[]))
+    plain = dataclasses.replace(base, rl=dataclasses.replace(base.rl, assumption_factor=[], assumption_scenarios=[]))
     try:
         per_scenario = {name: with_scenario(plain, name) for name in names}
-    except UserError as e:  # an unknown name (jobs.scenario_overrides), said with the key that holds it
+    except UserError as e:  # an unknown name (scenarios.scenario_overrides), said with the key that holds it
         raise UserError(f"ppo.eval_scenarios: {e}") from None
     return [per_scenario[names[i % len(names)]] for i in range(cfg.ppo.eval_episodes)]
 

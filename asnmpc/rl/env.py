@@ -50,6 +50,11 @@ class EnvSettings:
     # at each re-draw of the noise (``period``); the agent sees only the assumption. Empty: off.
     assumption_factor: list[float] = field(default_factory=list)
     assumption_redraw: str = "episode"
+    # And emulating named wrong assumptions (conf/scenario, e.g. inaccurate): at each draw, with probability
+    # ``assumption_scenario_share``, the SNMPC assumes one of these scenarios' fixed sigma_w (drawn uniformly)
+    # instead; otherwise the true sigmas (times the factor, with ``assumption_factor``). Empty: off.
+    assumption_scenarios: list[str] = field(default_factory=list)
+    assumption_scenario_share: float = 0.5
     # The agent also observes the online noise estimate (``estimator=innovation``; the assumption until it is ready).
     observe_estimate: bool = False
 
@@ -62,8 +67,10 @@ class AsnmpcEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, loop: ClosedLoop, settings: EnvSettings, codec: ActionCodec,
-                 track_source: Callable[[np.random.Generator], Track] | None = None) -> None:
-        """``track_source`` draws each episode's track (from the environment's generator); None keeps the loop's."""
+                 track_source: Callable[[np.random.Generator], Track] | None = None,
+                 fixed_assumptions: list[list[float]] | None = None) -> None:
+        """``track_source`` draws each episode's track (from the environment's generator); None keeps the loop's.
+        ``fixed_assumptions`` are the sigma_w (v_lon, v_lat m/s, psi_dot rad/s) of ``assumption_scenarios``."""
         super().__init__()
         self.loop, self.settings, self.codec = loop, settings, codec
         self.track_source = track_source
@@ -77,19 +84,28 @@ class AsnmpcEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(len(self.fields),), dtype=np.float32)
         self._last = np.zeros(4)
         self._factor = np.ones(3)
-        if settings.assumption_factor:
+        self._fixed = np.array(fixed_assumptions or [], dtype=np.float64).reshape(-1, 3)
+        self._assumed: np.ndarray | None = None  # the fixed sigma_w of the current draw, or None for the factor
+        if settings.assumption_factor or len(self._fixed):
             self._wrap_assumption()
 
     def _wrap_assumption(self) -> None:
-        """Make the loop's sigma hook (the accurate assumption) pass the true sigmas times ``_factor``."""
+        """Make the loop's sigma hook (the accurate assumption) pass the true sigmas times ``_factor``, or with
+        probability ``assumption_scenario_share`` per draw one of the fixed assumptions."""
         told = self.loop.sigma_listener
         redraw = self.settings.assumption_redraw == "period"
-        lo, hi = np.log(self.settings.assumption_factor)
+        lo, hi = np.log(self.settings.assumption_factor or [1.0, 1.0])
+        share = self.settings.assumption_scenario_share if len(self._fixed) else 0.0
 
         def assume(sig: dict[str, float]) -> None:
             if redraw or self.loop.k == 0:
                 self._factor = np.exp(self.np_random.uniform(lo, hi, 3))
-            told({**sig, **{k: sig[k] * f for k, f in zip(SIGMA_W_KEYS, self._factor)}})
+                fixed = share > 0 and self.np_random.uniform() < share
+                self._assumed = self._fixed[self.np_random.integers(len(self._fixed))] if fixed else None
+            if self._assumed is not None:
+                told({**sig, **dict(zip(SIGMA_W_KEYS, self._assumed))})
+            else:
+                told({**sig, **{k: sig[k] * f for k, f in zip(SIGMA_W_KEYS, self._factor)}})
 
         self.loop.sigma_listener = assume
 
