@@ -131,7 +131,7 @@ def _train(tmp_path, *args):
 
 TINY = ["ppo.n_steps=8", "ppo.batch_size=8", "ppo.n_epochs=1", "ppo.checkpoint_every=8", "ppo.eval_every=16", "ppo.eval_episodes=2",
         "ppo.eval_scenarios=[accurate,inaccurate-high]",  # the selection episodes under scenarios of their own
-        "sim.duration_s=5", "rl.time_limit_s=3", *SHORT[1:]]  # training episodes of 4 steps: 2 per rollout
+        "sim.duration_s=5", "rl.time_limit_s=3", "ppo.keep_evaluated=true", *SHORT[1:]]  # training episodes of 4 steps: 2 per rollout
 
 
 @pytest.fixture(scope="module")
@@ -151,6 +151,8 @@ def _copy(run: Path, tmp_path) -> Path:
 
 
 def test_short_training_writes_a_loadable_policy_and_resume_continues(tiny_training, tmp_path):
+    from stable_baselines3 import PPO
+
     run, stdout = tiny_training
     folder = _copy(run, tmp_path)
     for f in ("policy.zip", "best.zip", "layout.json", "config.yaml", "meta.json", "checkpoints/last.zip", "eval.csv", "logs/progress.csv", "learning_curve.png"):
@@ -165,6 +167,11 @@ def test_short_training_writes_a_loadable_policy_and_resume_continues(tiny_train
     progress = pd.read_csv(folder / "logs" / "progress.csv")
     assert progress["time/total_timesteps"].max() == 32
     assert pd.read_csv(folder / "eval.csv")["num_timesteps"].tolist() == [0, 16, 32]  # a resumed run does not start with one
+    # ppo.keep_evaluated: every evaluated policy is kept by its step, the best among them the same policy as best.zip.
+    assert sorted(int(f.stem) for f in (folder / "evaluated").glob("*.zip")) == [0, 16, 32]
+    best_step = json.loads((folder / "eval.json").read_text())["num_timesteps"]
+    kept, best = (PPO.load(folder / f, device="cpu").policy.state_dict() for f in (f"evaluated/{best_step}.zip", "best.zip"))
+    assert all(torch.equal(kept[k], best[k]) for k in best)
     # The resumed run keeps the earlier logs: its episodes are appended, the earlier progress rows kept aside.
     episodes_after = pd.read_csv(folder / "monitor.monitor.csv", skiprows=1)
     assert len(episodes_before) > 0 and len(episodes_after) > len(episodes_before)

@@ -118,6 +118,9 @@ class PpoConfig:
     # Or rank by the mean episode return (the paper's reward, which weighs violations and infeasible calls itself):
     # ``return``; the default ``e_lat`` is the score above.
     eval_score: str = "e_lat"
+    # Keep every evaluated policy as ``evaluated/<steps>.zip`` (about 0.3 MB each), so that a selection can
+    # afterwards run on more seeds (``eval --first-seed``) than the few episodes that pick ``best.zip``.
+    keep_evaluated: bool = False
     # Raise the fixed values' actions (controller.mpc kappa, n_u) in the untrained policy by this logit, so
     # that exploration starts at the static SNMPC. Measured (both, 8,192 steps, 3 evaluation seeds): 1.42 m
     # with 2, 2.48 m with 0 (sSNMPC 1.425 m).

@@ -150,7 +150,8 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               eval_envs, EVAL_SEED, resume=resume is not None, show=show,
               init_logits=init, init_params=init_params, score=score, say=say,
-              executor=executor, address=address, **dict(zip(("best_name", "final_name"), policy_files(folder))))
+              executor=executor, address=address, keep_evaluated=p.keep_evaluated,
+              **dict(zip(("best_name", "final_name"), policy_files(folder))))
     except WorkerLost as e:
         raise WorkerLost(f"{e}; the training stopped: {_continue_hint(folder)}") from None
     except KeyboardInterrupt:

@@ -36,7 +36,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
           checkpoint_every: int, eval_every: int, make_eval_envs: list[EnvFactory] | None = None, eval_seed: int = 12345,
           resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
           score: SelectionScore = SelectionScore(), say: Callable[[str], None] = print, best_name: str = "best.zip",
-          final_name: str = "policy.zip", executor: str = "local", address: str | None = None) -> PPO:
+          final_name: str = "policy.zip", executor: str = "local", address: str | None = None, keep_evaluated: bool = False) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
     evaluation's policy as ``best_name``.
 
@@ -44,7 +44,8 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     ``init_params`` (a policy's ``state_dict``) replaces a new policy's parameters.
     ``checkpoint_every`` and ``eval_every`` count environment steps over all ``n_envs`` workers; an
     evaluation runs one deterministic episode of each of ``make_eval_envs``, one worker each, from
-    ``eval_seed``, ranked by ``score`` (see ``SeededEval``). Every rollout starts with fresh episodes
+    ``eval_seed``, ranked by ``score`` (see ``SeededEval``; ``keep_evaluated`` keeps every evaluated policy).
+    Every rollout starts with fresh episodes
     (``FreshEpisodes``), so a resumed training is the uninterrupted one: the same policy, bit for bit, when
     no QP hit its time limit (``controller.mpc.qp_time_limit_s``, the one input that depends on the machine's speed).
     ``executor`` and ``address`` say where the workers run (``vector_env``); the training is the same on each.
@@ -94,7 +95,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
             evaluators = vector_env([worker(f) for f in make_eval_envs], executor, address, num_cpus=0.0)
             eval_vec = VecMonitor(evaluators)  # wrapped like the training env (SB3's EvalCallback warns on a mismatch); logs to no file
             callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, score, best_name,
-                                        between_steps=stop.check))
+                                        between_steps=stop.check, keep_evaluated=keep_evaluated))
         bar = ClosingProgressBar() if show else None
         if bar is not None:
             callbacks.append(bar)  # last, where SB3's progress_bar=True puts it

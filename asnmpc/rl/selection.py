@@ -45,6 +45,9 @@ class SelectionScore:
                      + self.infeasible_interval_m * np.mean(infeasible))
 
 
+EVALUATED_DIR = "evaluated"  # in a training folder with ppo.keep_evaluated: each evaluated policy, by its step
+
+
 class SeededEval(EvalCallback):
     """SB3's evaluation callback, run on the same seeds at every evaluation so that the results compare.
 
@@ -53,13 +56,16 @@ class SeededEval(EvalCallback):
     violated and infeasible intervals per episode with it); a new lowest score is saved atomically as
     ``best.zip`` and kept in ``eval.json``, so the best survives a resume. One episode's return picked worse
     policies: max |e_lat| varies a lot by seed. A new training is evaluated before its first step too: its
-    first row scores the starting policy, which stays ``best.zip`` until a later one beats it.
+    first row scores the starting policy, which stays ``best.zip`` until a later one beats it. With
+    ``keep_evaluated`` every evaluated policy is kept too, as ``evaluated/<steps>.zip``, for a selection on
+    more seeds afterwards.
     """
 
     def __init__(self, eval_env, folder: Path, eval_freq: int, n_episodes: int, seed: int, score: SelectionScore,
-                 best_name: str = "best.zip", between_steps: Callable[[], None] = lambda: None) -> None:
+                 best_name: str = "best.zip", between_steps: Callable[[], None] = lambda: None, keep_evaluated: bool = False) -> None:
         super().__init__(eval_env, n_eval_episodes=n_episodes, eval_freq=eval_freq, deterministic=True, warn=False, verbose=0)
         self.folder, self.seed, self.score, self.best_name, self.between_steps = folder, seed, score, best_name, between_steps
+        self.keep_evaluated = keep_evaluated
         state = folder / "eval.json"
         self.best_score = float(json.loads(state.read_text())["best_score"]) if state.is_file() else float("inf")
         self._running: dict[int, tuple[float, int, int]] = {}  # worker -> its episode so far: max |e_lat|, violated, infeasible
@@ -99,6 +105,8 @@ class SeededEval(EvalCallback):
             score = self.score(e_lat, early, violated, infeasible, float(self.last_mean_reward))
             append_eval_row(self.folder / "eval.csv", [n, float(self.last_mean_reward), float(np.mean(e_lat)), int(early.sum()),
                                                         float(np.mean(violated)), float(np.mean(infeasible)), score])
+            if self.keep_evaluated:
+                save_model_atomic(self.model, self.folder / EVALUATED_DIR / f"{n}.zip")
             if score < self.best_score:
                 self.best_score = score
                 save_model_atomic(self.model, self.folder / self.best_name)
