@@ -158,6 +158,40 @@ def agents_status(
     console.print(plateau_verdict(folder, p, window))
 
 
+@agents_app.command("select")
+def agents_select(
+    run: Path = typer.Argument(..., help="A training run folder trained with ppo.keep_evaluated=true."),
+    scenario: list[str] = typer.Option(["inaccurate", "inaccurate-low", "inaccurate-high"], help="Scenarios to judge on (repeatable)."),
+    seeds: int = typer.Option(10, help="Seeds per scenario and candidate."),
+    first_seed: int = typer.Option(100, "--first-seed", help="The first seed: away from the seeds a policy is finally judged on (0-19)."),
+    from_step: int = typer.Option(0, "--from-step", help="Judge the policies kept from this step on."),
+    track: Optional[str] = typer.Option(None, help="Track (default: the training's)."),
+    executor: str = typer.Option("local", help="local (process pool), ray, slurm."),
+    workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
+    address: Optional[str] = typer.Option(None, help="Ray cluster address (default: start a local Ray)."),
+    resume: Optional[Path] = typer.Option(None, help="Finish an interrupted select folder; the same options."),
+    overrides: Optional[list[str]] = OverridesArg,
+) -> None:
+    """Judge a training's kept policies on more seeds, each paired against the shipped both agent: select.csv, best first."""
+    from asnmpc.analysis.tables import with_interval
+    from asnmpc.experiments.select import CANDIDATE, REFERENCE_CONTROLLER, select
+
+    folder, summary, ranked = select(run, list(scenario), seeds, first_seed, from_step, track, list(overrides or []),
+                                     executor, workers, address, resume)
+    shown = [{"candidate": r.controller, "scenario": r.scenario, "max |e_lat| [m]": f"{r.max_abs_e_lat_m:.3f}",
+              "violations": r.constraint_violations,
+              "gain [%]": with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi),
+              "violations difference": with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi),
+              "verdict": r.verdict, "return difference": with_interval(r.return_diff, r.return_diff_ci_lo, r.return_diff_ci_hi, spec="+.2f")}
+             for r in summary.itertuples()]
+    console.print(_table(f"agents select: each kept policy paired by seed against {REFERENCE_CONTROLLER} (both) over seeds "
+                         f"{first_seed}-{first_seed + seeds - 1}, with 95 % intervals", shown))
+    best = ranked.iloc[0]
+    console.print(f"best by the mean return difference over the scenarios: {CANDIDATE}{int(best.step)} ({best.mean_return_diff:+.2f}), "
+                  f"{best.policy}; judge it on seeds 0-19 with asnmpc eval --policy asnmpc-robust=<file>")
+    console.print(f"run folder: {folder}")
+
+
 @app.command()
 def simulate(
     track: Optional[str] = typer.Option(None, help="Track name or file (default: monteblanco)."),

@@ -83,6 +83,8 @@ CASES = [
     (["agents", "ship", "{tmp}/empty", "--name", "x"], "not a training run folder to ship"),
     (["agents", "status", "{tmp}/empty"], "no eval.csv"),
     (["agents", "status", "asnmpc/agents/both", "--window", "1"], "--window: expected a fraction"),
+    (["agents", "select", "{tmp}"], "expected a training run with ppo.keep_evaluated=true"),
+    (["agents", "select", "{tmp}", "--seeds", "0"], "--seeds: expected at least 1"),
     # CLI options
     (["bench", "--calls", "0"], "--calls"),
     (["train", "--n-envs", "0"], "--n-envs"),

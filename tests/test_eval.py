@@ -392,3 +392,29 @@ def test_ray_sweep_gives_the_local_pools_table(eval_folder, tmp_path):
     local, remote = (pd.read_csv(f / "runs.csv").drop(columns=timing) for f in (folder, ray_folder))
     keys = ["controller", "seed"]
     pd.testing.assert_frame_equal(local.sort_values(keys).reset_index(drop=True), remote.sort_values(keys).reset_index(drop=True))
+
+
+def test_agents_select_pairs_each_kept_policy_against_the_shipped_agent(tmp_path):
+    """A training's kept policies judged by ``agents select``: one of them is the shipped both agent itself,
+    which, paired against it on the same seeds, differs by exactly nothing; every candidate gets its own row."""
+    import shutil
+
+    from asnmpc.experiments.agents import AGENTS_DIR
+
+    run = tmp_path / "run"
+    (run / "evaluated").mkdir(parents=True)
+    shutil.copy(AGENTS_DIR / "both" / "config.yaml", run / "config.yaml")
+    shutil.copy(AGENTS_DIR / "both" / "layout.json", run / "evaluated" / "layout.json")
+    shutil.copy(AGENTS_DIR / "both" / "policy.zip", run / "evaluated" / "0.zip")
+    shutil.copy(AGENTS_DIR / "both-robust" / "policy.zip", run / "evaluated" / "4096.zip")
+    r = run_cli("agents", "select", str(run), "--scenario", "inaccurate", "--seeds", "2", "--track", "oval", "--workers", "2",
+                *FAST, f"paths.runs_dir={tmp_path / 'runs'}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "runs" / "select").iterdir()
+    ranked = pd.read_csv(folder / "select.csv").set_index("step")
+    assert sorted(ranked.index) == [0, 4096]
+    assert ranked.loc[0, "inaccurate_return_diff"] == 0.0 and ranked.loc[0, "inaccurate_gain_pct"] == 0.0
+    assert ranked.loc[0, "policy"] == str(run / "evaluated" / "0.zip")
+    runs = pd.read_csv(folder / "runs.csv")
+    assert sorted(set(runs.controller)) == ["asnmpc", "step-0", "step-4096"] and set(runs.seed) == {100, 101}
+    assert "best by the mean return difference" in r.stdout

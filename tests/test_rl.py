@@ -169,6 +169,7 @@ def test_short_training_writes_a_loadable_policy_and_resume_continues(tiny_train
     assert pd.read_csv(folder / "eval.csv")["num_timesteps"].tolist() == [0, 16, 32]  # a resumed run does not start with one
     # ppo.keep_evaluated: every evaluated policy is kept by its step, the best among them the same policy as best.zip.
     assert sorted(int(f.stem) for f in (folder / "evaluated").glob("*.zip")) == [0, 16, 32]
+    assert (folder / "evaluated" / "layout.json").read_text() == (folder / "layout.json").read_text()
     best_step = json.loads((folder / "eval.json").read_text())["num_timesteps"]
     kept, best = (PPO.load(folder / f, device="cpu").policy.state_dict() for f in (f"evaluated/{best_step}.zip", "best.zip"))
     assert all(torch.equal(kept[k], best[k]) for k in best)

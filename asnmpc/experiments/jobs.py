@@ -32,10 +32,15 @@ class Job:
     track: str
     seed: int
     policy: str | None = None  # a policy file for an adaptive controller
+    label: str | None = None  # the name in the folder and tables instead of the controller's (candidate policies of one controller)
+
+    @property
+    def name(self) -> str:
+        return self.label or self.controller
 
     @property
     def key(self) -> str:
-        return f"{self.controller}__{self.scenario}__{Path(self.track).stem}__s{self.seed}"
+        return f"{self.name}__{self.scenario}__{Path(self.track).stem}__s{self.seed}"
 
     @property
     def group(self) -> tuple[str, str, str, str | None]:
@@ -140,7 +145,7 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     write_text_atomic(folder / "config.yaml", to_yaml(node))
     write_atomic(folder / "log.parquet", lambda p: result.log.to_parquet(p, index=False))
-    summary = {"controller": job.controller, "scenario": job.scenario, "track": Path(job.track).stem, "seed": job.seed, **result.summary}
+    summary = {"controller": job.name, "scenario": job.scenario, "track": Path(job.track).stem, "seed": job.seed, **result.summary}
     if "kappa" in result.log:
         summary["kappa_mean"] = float(np.nanmean(result.log["kappa"]))
         summary["n_u_mean"] = float(np.nanmean(result.log["n_u"]))

@@ -20,7 +20,7 @@ from asnmpc.experiments.scenarios import with_scenario
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import load_policy, widened_params, write_layout
 from asnmpc.rl.ppo import check_train_executor, train
-from asnmpc.rl.selection import SCORES, SelectionScore
+from asnmpc.rl.selection import EVALUATED_DIR, SCORES, SelectionScore
 
 EVAL_SEED = 12345
 
@@ -142,6 +142,8 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         folder = persistent_run_folder(runs_root(cfg), "train", Path(cfg.track.name).stem, cfg.adapt.mode, cfg.tag)
         write_provenance(folder, to_yaml(node), overrides, collect_meta({"seed": cfg.seed, "eval_seed": EVAL_SEED}, sys.argv))
         write_layout(folder, probe.layout())
+        if p.keep_evaluated:  # a kept policy has its layout beside it, as every policy file
+            write_layout(folder / EVALUATED_DIR, probe.layout())
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
     make_env = functools.partial(build_env, cfg)
     eval_envs = [functools.partial(build_env, c) for c in eval_cfgs]

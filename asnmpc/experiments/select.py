@@ -1,0 +1,83 @@
+"""``asnmpc agents select``: a training's kept policies (``ppo.keep_evaluated``) judged on more seeds than the
+few episodes that picked its ``best.zip``, each paired by seed against a shipped agent.
+
+Every candidate runs as the adaptive SNMPC with its own policy file (``Job.label`` ``step-<n>``) beside the
+reference on the same seeds, scenarios and track. The candidates are ranked by their mean return difference
+over the scenarios (the paper's reward, Eq. 6, which weighs tracking, violations and infeasible calls), the
+score a selection by ``ppo.eval_score=return`` uses; each scenario's paired verdict comes with it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import yaml
+
+from asnmpc.atomic import write_atomic
+from asnmpc.errors import UserError
+from asnmpc.experiments.evaluate import execute, open_study, write_tables
+from asnmpc.experiments.jobs import Job, validate
+from asnmpc.rl.selection import EVALUATED_DIR
+
+CANDIDATE = "step-"  # a candidate's label: this and its step
+REFERENCE_CONTROLLER = "asnmpc"  # the shipped both agent
+
+
+def candidates(run: Path, from_step: int = 0) -> dict[int, Path]:
+    """The kept policies of ``run`` from ``from_step`` on, by step."""
+    kept = {int(p.stem): p for p in (Path(run) / EVALUATED_DIR).glob("*.zip") if p.stem.isdigit() and int(p.stem) >= from_step}
+    if not kept:
+        raise UserError(f"{run}: no kept policies from step {from_step} on in {EVALUATED_DIR}/ "
+                        "(expected a training run with ppo.keep_evaluated=true)")
+    return dict(sorted(kept.items()))
+
+
+def run_track(run: Path) -> str:
+    """The track a training ran on (its ``config.yaml``)."""
+    config = Path(run) / "config.yaml"
+    if not config.is_file():
+        raise UserError(f"{run}: no config.yaml (expected a training run folder)")
+    return str((yaml.safe_load(config.read_text()) or {}).get("track", {}).get("name", "")) or "monteblanco"
+
+
+def selection_jobs(kept: dict[int, Path], scenarios: list[str], track: str, seeds: list[int], reference: str = REFERENCE_CONTROLLER) -> list[Job]:
+    """The reference's jobs, then each candidate's on the same scenarios and seeds."""
+    jobs = [Job(reference, sc, track, s) for sc in scenarios for s in seeds]
+    return jobs + [Job(reference, sc, track, s, str(path), f"{CANDIDATE}{n}") for n, path in kept.items() for sc in scenarios for s in seeds]
+
+
+def rank(summary: pd.DataFrame, reference: str = REFERENCE_CONTROLLER) -> pd.DataFrame:
+    """One row per candidate, best first: its step, the mean return difference over the scenarios, and per
+    scenario its return difference, gain in max |e_lat| (%), violations difference and verdict."""
+    rows = []
+    for name, g in summary[summary.controller != reference].groupby("controller"):
+        row: dict = {"step": int(str(name).removeprefix(CANDIDATE)), "mean_return_diff": float(g.return_diff.mean())}
+        for r in g.itertuples():
+            row.update({f"{r.scenario}_return_diff": r.return_diff, f"{r.scenario}_gain_pct": r.improvement_max_e_lat_pct,
+                        f"{r.scenario}_violations_diff": r.violations_diff, f"{r.scenario}_verdict": r.verdict})
+        rows.append(row)
+    return pd.DataFrame(rows).sort_values(["mean_return_diff", "step"], ascending=[False, True]).reset_index(drop=True)
+
+
+def select(run: Path, scenarios: list[str], seeds: int, first_seed: int, from_step: int, track: str | None, base: list[str],
+           executor: str, workers: int | None, address: str | None, resume: Path | None, show: bool = True) -> tuple[Path, pd.DataFrame, pd.DataFrame]:
+    """Judge the kept policies of ``run`` in a new ``runs/select/`` folder (or finish ``resume``): its
+    ``runs.csv``, ``summary.csv`` (paired against the reference) and ``select.csv`` (``rank``, with each
+    candidate's policy file)."""
+    if seeds < 1:
+        raise UserError(f"--seeds: expected at least 1, got {seeds}")
+    if first_seed < 0:
+        raise UserError(f"--first-seed: expected a seed >= 0, got {first_seed}")
+    kept = candidates(run, from_step)
+    track = track or run_track(run)
+    seed_list = list(range(first_seed, first_seed + seeds))
+    jobs = validate(selection_jobs(kept, scenarios, track, seed_list), base)
+    spec = {"run": str(run), "candidates": {str(n): str(p) for n, p in kept.items()}, "scenarios": list(scenarios), "track": track,
+            "seeds": seed_list, "executor": executor}
+    folder = open_study("select", base, spec, Path(run).name, resume)
+    execute(jobs, base, folder, executor, workers, address, show)
+    _, summary = write_tables(folder, REFERENCE_CONTROLLER)
+    ranked = rank(summary).assign(policy=lambda t: [str(kept[n]) for n in t.step])
+    write_atomic(folder / "select.csv", lambda p: ranked.to_csv(p, index=False))
+    return folder, summary, ranked
