@@ -89,6 +89,9 @@ def test_reward_cases_from_the_interval(monkeypatch):
     monkeypatch.setattr(env.loop, "series", patched(status="qp_failure", h=1.5))
     _, r, _, _, _ = env.step(np.array([4, 10]))
     assert r == -1.0  # infeasibility outranks a violation
+    env.settings.reward_violated = -0.5  # rl.reward_violated: a violated interval's reward instead of the paper's 0
+    monkeypatch.setattr(env.loop, "series", patched(h=1.5))
+    assert env.step(np.array([4, 10]))[1] == -0.5
 
 
 def test_truncation_at_the_first_infeasible_interval(monkeypatch):

@@ -7,8 +7,8 @@ current kappa and T_u / T_p; the reference ahead (x, y in the measured ego frame
 ``ref_stride``-th of the N_p + 1 reference points; and with ``observe_estimate`` the online estimate of
 sigma_w. No map coordinate enters, so the observation does not change under a rigid motion of the whole map.
 
-Reward (paper Eq. 6): -A if any call in the interval had a status other than ``ok``; 0 if the true
-vehicle's h exceeded 1 + tolerance or it left the track; else A exp(-max |e_lat| / sigma_lat).
+Reward (paper Eq. 6): -A if any call in the interval had a status other than ``ok``; 0 (``reward_violated``)
+if the true vehicle's h exceeded 1 + tolerance or it left the track; else A exp(-max |e_lat| / sigma_lat).
 An episode is one lap (terminated), or ends on leaving the track or a NaN (terminated); it is
 truncated at the first infeasible interval (when configured) or at the time limit.
 """
@@ -36,6 +36,7 @@ class EnvSettings:
 
     switch_fraction: float = 0.8
     reward_A: float = 1.0
+    reward_violated: float = 0.0  # the reward of a violated interval (the paper's 0; negative: a penalty, as -A for an infeasible one)
     sigma_lat_m: float = 1.0
     truncate_on_infeasible: bool = True
     time_limit_s: float = 150.0
@@ -173,7 +174,7 @@ class AsnmpcEnv(gym.Env):
         infeasible = bool((loop.series("status", k0, k1) != "ok").any())
         violated = bool((loop.series("h", k0, k1) > 1.0 + loop.cfg.h_tolerance).any()) or stop == "off_track"
         A = self.settings.reward_A
-        reward = -A if infeasible else (0.0 if violated else A * float(np.exp(-max_e_lat / self.settings.sigma_lat_m)))
+        reward = -A if infeasible else (self.settings.reward_violated if violated else A * float(np.exp(-max_e_lat / self.settings.sigma_lat_m)))
         self._last = np.array([max_e_lat, max_e_v, float(infeasible), float(violated)])
         terminated = stop in ("lap", "off_track", "nan")
         truncated = not terminated and ((infeasible and self.settings.truncate_on_infeasible) or stop == "duration")
