@@ -231,7 +231,7 @@ def eval_(
 ) -> None:
     """Compare controllers over seeds: runs.csv, summary.csv (gain over ssnmpc or --reference), plots."""
     from asnmpc.analysis.tables import REFERENCE, with_interval
-    from asnmpc.experiments.evaluate import evaluate, open_study, plan, policy_bindings, study_label
+    from asnmpc.experiments.evaluate import evaluate, open_study, plan, policy_bindings, seed_range, study_label
     from asnmpc.experiments.jobs import validate
 
     base = list(overrides or [])
@@ -241,7 +241,7 @@ def eval_(
     policies = policy_bindings(list(policy or []), list(controller))
     jobs = plan(controller, scenario, track, seeds, policies, first_seed)
     spec = {"controllers": list(controller), "scenarios": list(scenario), "tracks": list(track),
-            "seeds": list(range(first_seed, first_seed + seeds)),
+            "seeds": seed_range(seeds, first_seed),
             "policy": policies, "executor": executor}
     resumed = open_study("eval", base, spec, study_label(jobs), resume) if resume is not None else None  # checks only
     planned, jobs = len(jobs), validate(jobs, base)

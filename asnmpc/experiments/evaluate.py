@@ -23,17 +23,22 @@ from asnmpc.vehicle.ggv import Ggv
 PLAN = "plan.json"  # what a study runs (``open_study``)
 
 
-def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds: int, policy: str | dict[str, str] | None,
-         first_seed: int = 0) -> list[Job]:
-    """The jobs, seeds ``first_seed`` .. ``first_seed + seeds - 1`` innermost. ``policy`` replaces the shipped agent:
-    one file for every ``asnmpc*`` controller, or a file per controller name (``policy_bindings``)."""
+def seed_range(seeds: int, first_seed: int = 0) -> list[int]:
+    """The seeds ``first_seed`` .. ``first_seed + seeds - 1`` of ``--seeds`` and ``--first-seed``."""
     if seeds < 1:
         raise UserError(f"--seeds: expected at least 1, got {seeds}")
     if first_seed < 0:
         raise UserError(f"--first-seed: expected a seed >= 0, got {first_seed}")
+    return list(range(first_seed, first_seed + seeds))
+
+
+def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds: int, policy: str | dict[str, str] | None,
+         first_seed: int = 0) -> list[Job]:
+    """The jobs, the ``seed_range`` innermost. ``policy`` replaces the shipped agent: one file for every
+    ``asnmpc*`` controller, or a file per controller name (``policy_bindings``)."""
     bound = policy if isinstance(policy, dict) else {c: policy for c in controllers if policy and c.startswith("asnmpc")}
     return [Job(c, sc, tr, s, bound.get(c)) for tr in tracks for sc in scenarios for c in controllers
-            for s in range(first_seed, first_seed + seeds)]
+            for s in seed_range(seeds, first_seed)]
 
 
 def policy_bindings(entries: list[str], controllers: list[str]) -> str | dict[str, str] | None:

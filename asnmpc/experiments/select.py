@@ -12,11 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pandas as pd
-import yaml
 
 from asnmpc.atomic import write_atomic
 from asnmpc.errors import UserError
-from asnmpc.experiments.evaluate import execute, open_study, write_tables
+from asnmpc.experiments.config import load_config
+from asnmpc.experiments.evaluate import execute, open_study, seed_range, write_tables
 from asnmpc.experiments.jobs import Job, validate
 from asnmpc.rl.selection import EVALUATED_DIR
 
@@ -31,14 +31,6 @@ def candidates(run: Path, from_step: int = 0) -> dict[int, Path]:
         raise UserError(f"{run}: no kept policies from step {from_step} on in {EVALUATED_DIR}/ "
                         "(expected a training run with ppo.keep_evaluated=true)")
     return dict(sorted(kept.items()))
-
-
-def run_track(run: Path) -> str:
-    """The track a training ran on (its ``config.yaml``)."""
-    config = Path(run) / "config.yaml"
-    if not config.is_file():
-        raise UserError(f"{run}: no config.yaml (expected a training run folder)")
-    return str((yaml.safe_load(config.read_text()) or {}).get("track", {}).get("name", "")) or "monteblanco"
 
 
 def selection_jobs(kept: dict[int, Path], scenarios: list[str], track: str, seeds: list[int], reference: str = REFERENCE_CONTROLLER) -> list[Job]:
@@ -65,13 +57,9 @@ def select(run: Path, scenarios: list[str], seeds: int, first_seed: int, from_st
     """Judge the kept policies of ``run`` in a new ``runs/select/`` folder (or finish ``resume``): its
     ``runs.csv``, ``summary.csv`` (paired against the reference) and ``select.csv`` (``rank``, with each
     candidate's policy file)."""
-    if seeds < 1:
-        raise UserError(f"--seeds: expected at least 1, got {seeds}")
-    if first_seed < 0:
-        raise UserError(f"--first-seed: expected a seed >= 0, got {first_seed}")
+    seed_list = seed_range(seeds, first_seed)
     kept = candidates(run, from_step)
-    track = track or run_track(run)
-    seed_list = list(range(first_seed, first_seed + seeds))
+    track = track or load_config(Path(run) / "config.yaml")[0].track.name
     jobs = validate(selection_jobs(kept, scenarios, track, seed_list), base)
     spec = {"run": str(run), "candidates": {str(n): str(p) for n, p in kept.items()}, "scenarios": list(scenarios), "track": track,
             "seeds": seed_list, "executor": executor}
