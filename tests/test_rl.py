@@ -499,7 +499,10 @@ def test_a_training_that_fails_stops_its_progress_bar(tmp_path):
     with pytest.raises(RuntimeError, match="worker died"):
         train(tmp_path, lambda: _FailsAtStep(build_env(cfg), 6), 1, 32, ppo_kwargs(cfg), 0, 8, 0, show=True)
     assert json.loads((tmp_path / "checkpoints" / "state.json").read_text())["num_timesteps"] == 0  # it stopped in the first rollout
-    assert not [t for t in threading.enumerate() if isinstance(t, _RefreshThread) and t.is_alive()]
+    # A stopped refresh thread ends within one refresh period (rich does not join it); one never stopped runs on.
+    for thread in [t for t in threading.enumerate() if isinstance(t, _RefreshThread)]:
+        thread.join(timeout=5.0)
+        assert not thread.is_alive()
 
 
 def test_a_training_can_start_from_a_shipped_agent(tmp_path):
