@@ -36,9 +36,9 @@ def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds:
          first_seed: int = 0) -> list[Job]:
     """The jobs, the ``seed_range`` innermost. ``policy`` replaces the shipped agent: one file for every
     ``asnmpc*`` controller, or a file per controller name (``policy_bindings``)."""
+    seed_list = seed_range(seeds, first_seed)
     bound = policy if isinstance(policy, dict) else {c: policy for c in controllers if policy and c.startswith("asnmpc")}
-    return [Job(c, sc, tr, s, bound.get(c)) for tr in tracks for sc in scenarios for c in controllers
-            for s in seed_range(seeds, first_seed)]
+    return [Job(c, sc, tr, s, bound.get(c)) for tr in tracks for sc in scenarios for c in controllers for s in seed_list]
 
 
 def policy_bindings(entries: list[str], controllers: list[str]) -> str | dict[str, str] | None:
