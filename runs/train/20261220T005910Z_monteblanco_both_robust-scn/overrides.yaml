@@ -1,0 +1,17 @@
+- adapt=both
+- controller=snmpc
+- disturbance=paper
+- ppo.total_steps=49152
+- ppo.init_policy=runs/train/20261219T205803Z_monteblanco_both_robust-viol/evaluated/32768.zip
+- rl.assumption_factor=[]
+- rl.assumption_redraw=period
+- rl.assumption_scenarios=[inaccurate,inaccurate-low,inaccurate-high]
+- rl.assumption_scenario_share=0.75
+- rl.reward_violated=-0.5
+- ppo.eval_every=4096
+- ppo.checkpoint_every=2048
+- ppo.eval_episodes=6
+- ppo.eval_scenarios=[inaccurate,inaccurate-low,inaccurate-high]
+- ppo.eval_score=return
+- ppo.keep_evaluated=true
+- tag=robust-scn
