@@ -106,6 +106,7 @@ CASES = [
     (["train", "rl.assumption_scenarios=[accurate]"], "scenario 'accurate' must fix the SNMPC's sigma_w"),
     (["train", "rl.assumption_scenarios=[inaccurate]", "rl.assumption_scenario_share=1.5"], "rl.assumption_scenario_share"),
     (["train", "rl.assumption_redraw=always"], "rl.assumption_redraw"),
+    (["train", "rl.reward_violated_mode=double"], "rl.reward_violated_mode"),
     (["bench", "--estimator", "--seeds", "0"], "--seeds"),
     (["ablate", "--study", "everything"], "--study"),
     (["eval", "--executor", "dask", "--track", "oval", "--controller", "nmpc", "--seeds", "1", "sim.duration_s=0.1"], "executor"),

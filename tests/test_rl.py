@@ -92,6 +92,10 @@ def test_reward_cases_from_the_interval(monkeypatch):
     env.settings.reward_violated = -0.5  # rl.reward_violated: a violated interval's reward instead of the paper's 0
     monkeypatch.setattr(env.loop, "series", patched(h=1.5))
     assert env.step(np.array([4, 10]))[1] == -0.5
+    env.settings.reward_violated_mode = "add"  # the violated interval's tracking term still counts
+    _, r, _, _, info = env.step(np.array([4, 10]))
+    seg = env.loop.log(env.loop.k - env.n_switch, env.loop.k)
+    assert info["violated"] and r == pytest.approx(np.exp(-np.abs(seg["e_lat"]).max() / 1.0) - 0.5)
 
 
 def test_truncation_at_the_first_infeasible_interval(monkeypatch):

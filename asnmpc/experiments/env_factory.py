@@ -22,6 +22,7 @@ from asnmpc.track.track import Track
 
 RANDOM = "random"  # in rl.tracks: a new random layout each episode
 ASSUMPTION_REDRAWS = ("episode", "period")
+VIOLATED_MODES = ("replace", "add")  # rl.reward_violated_mode
 ENV_ID = "asnmpc/ASNMPC-v0"
 
 
@@ -33,6 +34,8 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
         raise UserError(f"controller: the agent adapts the SNMPC, got controller={cfg.controller.name} (expected snmpc)")
     if not cfg.rl.time_limit_s > 0:
         raise UserError(f"rl.time_limit_s: expected > 0, got {cfg.rl.time_limit_s}")
+    if cfg.rl.reward_violated_mode not in VIOLATED_MODES:
+        raise UserError(f"rl.reward_violated_mode: expected one of {', '.join(VIOLATED_MODES)}, got '{cfg.rl.reward_violated_mode}'")
     check_assumption_factor(cfg)
     fixed = fixed_assumptions(cfg)
     if cfg.rl.observe_estimate and cfg.estimator.name == "none":

@@ -9,6 +9,8 @@ sigma_w. No map coordinate enters, so the observation does not change under a ri
 
 Reward (paper Eq. 6): -A if any call in the interval had a status other than ``ok``; 0 (``reward_violated``)
 if the true vehicle's h exceeded 1 + tolerance or it left the track; else A exp(-max |e_lat| / sigma_lat).
+With ``reward_violated_mode: add`` a violated interval earns the tracking term plus ``reward_violated`` instead,
+so its lateral error still counts.
 An episode is one lap (terminated), or ends on leaving the track or a NaN (terminated); it is
 truncated at the first infeasible interval (when configured) or at the time limit.
 """
@@ -37,6 +39,7 @@ class EnvSettings:
     switch_fraction: float = 0.8
     reward_A: float = 1.0
     reward_violated: float = 0.0  # the reward of a violated interval (the paper's 0; negative: a penalty, as -A for an infeasible one)
+    reward_violated_mode: str = "replace"  # replace: a violated interval earns reward_violated (the paper); add: tracking term + it
     sigma_lat_m: float = 1.0
     truncate_on_infeasible: bool = True
     time_limit_s: float = 150.0
@@ -174,7 +177,9 @@ class AsnmpcEnv(gym.Env):
         infeasible = bool((loop.series("status", k0, k1) != "ok").any())
         violated = bool((loop.series("h", k0, k1) > 1.0 + loop.cfg.h_tolerance).any()) or stop == "off_track"
         A = self.settings.reward_A
-        reward = -A if infeasible else (self.settings.reward_violated if violated else A * float(np.exp(-max_e_lat / self.settings.sigma_lat_m)))
+        tracking = A * float(np.exp(-max_e_lat / self.settings.sigma_lat_m))
+        penalty = self.settings.reward_violated
+        reward = -A if infeasible else ((tracking + penalty if self.settings.reward_violated_mode == "add" else penalty) if violated else tracking)
         self._last = np.array([max_e_lat, max_e_v, float(infeasible), float(violated)])
         terminated = stop in ("lap", "off_track", "nan")
         truncated = not terminated and ((infeasible and self.settings.truncate_on_infeasible) or stop == "duration")
