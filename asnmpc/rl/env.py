@@ -178,8 +178,12 @@ class AsnmpcEnv(gym.Env):
         violated = bool((loop.series("h", k0, k1) > 1.0 + loop.cfg.h_tolerance).any()) or stop == "off_track"
         A = self.settings.reward_A
         tracking = A * float(np.exp(-max_e_lat / self.settings.sigma_lat_m))
-        penalty = self.settings.reward_violated
-        reward = -A if infeasible else ((tracking + penalty if self.settings.reward_violated_mode == "add" else penalty) if violated else tracking)
+        if infeasible:
+            reward = -A
+        elif not violated:
+            reward = tracking
+        else:
+            reward = self.settings.reward_violated + (tracking if self.settings.reward_violated_mode == "add" else 0.0)
         self._last = np.array([max_e_lat, max_e_v, float(infeasible), float(violated)])
         terminated = stop in ("lap", "off_track", "nan")
         truncated = not terminated and ((infeasible and self.settings.truncate_on_infeasible) or stop == "duration")
