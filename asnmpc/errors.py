@@ -12,3 +12,9 @@ class WorkerLost(UserError):
 
 class Interrupted(Exception):
     """The user stopped a command (Ctrl-C, SIGTERM): the CLI prints how to continue as one line and exits 130."""
+
+
+def check_choice(name: str, value: object, choices) -> None:
+    """Raise a ``UserError`` naming ``name`` and its ``choices`` unless ``value`` is one of them."""
+    if value not in choices:
+        raise UserError(f"{name}: expected one of {', '.join(map(str, choices))}, got '{value}'")

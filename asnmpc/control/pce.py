@@ -16,7 +16,7 @@ import numpy as np
 from numpy.polynomial import hermite_e
 from scipy.stats import norm, qmc
 
-from asnmpc.errors import UserError
+from asnmpc.errors import check_choice
 
 
 POINT_SETS = ("hammersley", "hammersley-midpoint")
@@ -31,8 +31,7 @@ def hammersley_normal(n: int, d: int, points: str = "hammersley") -> np.ndarray:
     1..n. The authors' set is better conditioned (Phi's condition number 15 against 59 for n = 10, d = 3,
     degree 2), so an interpolating PCE inflates the variance of a non-polynomial function less.
     """
-    if points not in POINT_SETS:
-        raise UserError(f"controller.mpc.pce_points: expected one of {', '.join(POINT_SETS)}, got '{points}'")
+    check_choice("controller.mpc.pce_points", points, POINT_SETS)
     grid, skip = ((np.arange(n) + 1.0) / (n + 1), 4) if points == "hammersley" else ((np.arange(n) + 0.5) / n, 1)
     if d == 1:
         return norm.ppf(grid[:, None])

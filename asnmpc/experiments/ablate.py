@@ -12,7 +12,7 @@ from asnmpc.analysis import plots
 from asnmpc.analysis.pareto import pareto_table
 from asnmpc.analysis.report import write_report
 from asnmpc.atomic import write_text_atomic
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, check_choice
 from asnmpc.experiments.evaluate import evaluate, open_study, plan
 from asnmpc.experiments.jobs import parse_static, validate
 from asnmpc.experiments.static_grid import best_static, grid_controllers, grid_table
@@ -31,8 +31,7 @@ class AblationSpec:
     quick: bool
 
     def __post_init__(self) -> None:
-        if self.study not in STUDIES:
-            raise UserError(f"--study: expected one of {', '.join(STUDIES)}, got '{self.study}'")
+        check_choice("--study", self.study, STUDIES)
         if self.grid_seeds < 1:
             raise UserError(f"--grid-seeds: expected at least 1, got {self.grid_seeds}")
 

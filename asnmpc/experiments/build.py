@@ -10,7 +10,7 @@ from asnmpc.control.baseline import PurePursuitPI
 from asnmpc.control.base import Controller
 from asnmpc.control.mpc import Mpc
 from asnmpc.native import NativeBuild
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, check_choice
 from asnmpc.paths import cache_home, data_home, runs_home
 from asnmpc.sim.disturbance import SIGMA_W_KEYS, NoiseProcess, SigmaRanges
 from asnmpc.sim.sigma_estimator import InnovationEstimator
@@ -103,8 +103,7 @@ def build_controller(cfg: AppConfig) -> Controller:
     if name == "baseline":
         return PurePursuitPI(cfg.vehicle, dt=cfg.sim.dt)
     if name in ("nmpc", "snmpc"):
-        if cfg.controller.sigma_assumption not in ASSUMPTIONS:
-            raise UserError(f"controller.sigma_assumption: expected one of {', '.join(ASSUMPTIONS)}, got '{cfg.controller.sigma_assumption}'")
+        check_choice("controller.sigma_assumption", cfg.controller.sigma_assumption, ASSUMPTIONS)
         settings = dataclasses.replace(cfg.controller.mpc, dt_call=cfg.sim.dt)
         return Mpc(cfg.vehicle, settings, solver_cache(cfg), stochastic=(name == "snmpc"))
     raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)})")

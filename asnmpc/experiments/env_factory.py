@@ -10,7 +10,7 @@ import gymnasium
 import numpy as np
 
 from asnmpc.control.mpc import Mpc
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, check_choice
 from asnmpc.experiments.build import build_controller, build_loop, build_track, planning_ggv
 from asnmpc.experiments.config import AppConfig, compose_config
 from asnmpc.experiments.scenarios import with_scenario
@@ -34,8 +34,7 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
         raise UserError(f"controller: the agent adapts the SNMPC, got controller={cfg.controller.name} (expected snmpc)")
     if not cfg.rl.time_limit_s > 0:
         raise UserError(f"rl.time_limit_s: expected > 0, got {cfg.rl.time_limit_s}")
-    if cfg.rl.reward_violated_mode not in VIOLATED_MODES:
-        raise UserError(f"rl.reward_violated_mode: expected one of {', '.join(VIOLATED_MODES)}, got '{cfg.rl.reward_violated_mode}'")
+    check_choice("rl.reward_violated_mode", cfg.rl.reward_violated_mode, VIOLATED_MODES)
     check_assumption_factor(cfg)
     fixed = fixed_assumptions(cfg)
     if cfg.rl.observe_estimate and cfg.estimator.name == "none":
@@ -52,8 +51,7 @@ def check_assumption_factor(cfg: AppConfig) -> None:
     """``rl.assumption_factor`` is empty or a range 0 < lo <= hi; it and ``rl.assumption_scenarios`` replace the
     accurate assumption only."""
     f, redraw = list(cfg.rl.assumption_factor), cfg.rl.assumption_redraw
-    if redraw not in ASSUMPTION_REDRAWS:
-        raise UserError(f"rl.assumption_redraw: expected one of {', '.join(ASSUMPTION_REDRAWS)}, got '{redraw}'")
+    check_choice("rl.assumption_redraw", redraw, ASSUMPTION_REDRAWS)
     if f and (len(f) != 2 or not all(np.isfinite(f)) or not 0 < f[0] <= f[1]):
         raise UserError(f"rl.assumption_factor: expected a range [lo, hi] with 0 < lo <= hi, got {f}")
     for key, on in (("rl.assumption_factor", bool(f)), ("rl.assumption_scenarios", bool(cfg.rl.assumption_scenarios))):

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
-from asnmpc.errors import Interrupted, UserError, WorkerLost
+from asnmpc.errors import Interrupted, UserError, WorkerLost, check_choice
 from asnmpc.experiments.agents import AGENTS_DIR, policy_files, shipped_policy
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
@@ -60,8 +60,7 @@ def selection_score(cfg: AppConfig) -> SelectionScore:
     for key, value in penalties.items():
         if value < 0:
             raise UserError(f"ppo.{key}: expected >= 0 (m), got {value}")
-    if p.eval_score not in SCORES:
-        raise UserError(f"ppo.eval_score: expected one of {', '.join(SCORES)}, got '{p.eval_score}'")
+    check_choice("ppo.eval_score", p.eval_score, SCORES)
     return SelectionScore(*penalties.values(), by=p.eval_score)
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from asnmpc.errors import UserError
+from asnmpc.errors import check_choice
 
 MODES = ("both", "kappa", "uph", "none")
 # The MPC parameters (``controller.mpc.<name>``) each mode adapts; the others stay fixed.
@@ -30,8 +30,7 @@ class ActionCodec:
     n_u: int
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise UserError(f"adapt.mode: expected one of {', '.join(MODES)}, got '{self.mode}'")
+        check_choice("adapt.mode", self.mode, MODES)
 
     @property
     def space(self) -> gym.Space:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from asnmpc.errors import UserError
+from asnmpc.errors import check_choice
 
 ACTUATIONS = ("planned_acceleration", "jerk")
 _A = 7  # index of the acceleration state
@@ -23,8 +23,7 @@ class Actuation:
     over the step. ``t_plan`` is the controller's shooting interval T_s (s)."""
 
     def __init__(self, mode: str, t_plan: float) -> None:
-        if mode not in ACTUATIONS:
-            raise UserError(f"sim.actuation: expected one of {', '.join(ACTUATIONS)}, got '{mode}'")
+        check_choice("sim.actuation", mode, ACTUATIONS)
         self.mode = mode
         self.t_plan = t_plan
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, check_choice
 from asnmpc.fastcall import FastCall
 from asnmpc.native import NativeBuild
 from asnmpc.sim.disturbance import SIGMA_KEYS, STATE_OF
@@ -46,8 +46,7 @@ class EstimatorSettings:
     model_error_std: dict[str, float] = field(default_factory=dict)
 
     def check(self, dt: float) -> None:
-        if self.name not in ESTIMATORS:
-            raise UserError(f"estimator.name: expected one of {', '.join(ESTIMATORS)}, got '{self.name}'")
+        check_choice("estimator.name", self.name, ESTIMATORS)
         if not (np.isfinite(self.window_s) and self.window_s >= 2 * dt):
             raise UserError(f"estimator.window_s: expected at least two steps ({2 * dt} s), got {self.window_s}")
         if not (np.isfinite(self.warmup_s) and 0 <= self.warmup_s <= self.window_s):

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from asnmpc.control.base import Controller
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, check_choice
 from asnmpc.fastcall import FastCall
 from asnmpc.native import NativeBuild
 from asnmpc.sim.actuation import Actuation
@@ -67,10 +67,8 @@ class SimSettings:
             raise UserError(f"sim.duration_s: expected at least one step of sim.dt = {self.dt} s, got {self.duration_s}")
         if self.substeps < 1:
             raise UserError(f"sim.substeps: expected at least 1, got {self.substeps}")
-        if self.reference_from not in REFERENCE_FROM:
-            raise UserError(f"sim.reference_from: expected one of {', '.join(REFERENCE_FROM)}, got '{self.reference_from}'")
-        if self.reference not in REFERENCES:
-            raise UserError(f"sim.reference: expected one of {', '.join(REFERENCES)}, got '{self.reference}'")
+        check_choice("sim.reference_from", self.reference_from, REFERENCE_FROM)
+        check_choice("sim.reference", self.reference, REFERENCES)
         if not (np.isfinite(self.off_track_margin_m) and self.off_track_margin_m >= 0):
             raise UserError(f"sim.off_track_margin_m: expected a distance >= 0 m, got {self.off_track_margin_m}")
 
