@@ -193,6 +193,28 @@ def agents_select(
 
 
 @app.command()
+def hotspots(
+    folder: Path = typer.Argument(..., help="A folder of asnmpc eval, ablate or agents select."),
+    bin_m: float = typer.Option(20.0, "--bin-m", help="Bin length along the track [m]."),
+    share: float = typer.Option(0.9, help="The share of the violation steps the hotspot bins hold (fewest bins first)."),
+    after_m: float = typer.Option(60.0, "--after-m", help="A run's max |e_lat| up to this far after a hotspot counts as near it [m]."),
+    reference: Optional[str] = typer.Option(None, help="The controller whose violations define the hotspots (default: all controllers together)."),
+) -> None:
+    """Where along the track the violations and each run's max |e_lat| lie: hotspots.csv, hotspot_bins.csv and plots."""
+    from asnmpc.analysis.hotspots import write
+
+    cover, figures = write(folder, bin_m, share, after_m, reference)
+    if cover.empty:
+        console.print(f"no true-h violations in {folder}: no hotspots")
+    shown = [{"scenario": r.scenario, "track": r.track, "controller": r.controller, "hotspots [m]": r.segments,
+              "share of violation steps": f"{100 * r.violation_share:.0f} %", f"runs with max |e_lat| in or {after_m:g} m after": f"{r.runs_max_near} / {r.runs}"}
+             for r in cover.itertuples()]
+    console.print(_table(f"hotspots: the fewest {bin_m:g} m bins holding {100 * share:g} % of the violation steps of "
+                         f"{reference or 'all controllers'}, per scenario and track (per segment: hotspots.csv)", shown))
+    console.print(f"written: {folder / 'hotspots.csv'}, {folder / 'hotspot_bins.csv'} and {len(figures)} figures in {folder / 'plots'}")
+
+
+@app.command()
 def simulate(
     track: Optional[str] = typer.Option(None, help="Track name or file (default: monteblanco)."),
     controller: Optional[str] = typer.Option(None, help="Controller (default: baseline)."),

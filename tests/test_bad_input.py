@@ -113,6 +113,8 @@ CASES = [
     (["eval", "--controller", "pid"], "unknown controller 'pid'"),
     (["eval", "--controller", "ssnmpc", "--reference", "asnmpc"], "--reference asnmpc: expected one of the controllers"),
     (["eval", "--scenario", "stormy"], "unknown scenario 'stormy'"),
+    (["hotspots", "{tmp}/empty"], "no finished jobs"),
+    (["hotspots", "{tmp}/nowhere", "--bin-m", "0"], "--bin-m: expected a bin length > 0 m"),
 ]
 
 
@@ -121,7 +123,7 @@ def test_bad_input_is_one_error_line(tmp_path, monkeypatch, capsys, args, needle
     _files(tmp_path)
     runs = tmp_path / "runs"
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
-    if argv[0] not in ("tracks", "agents"):
+    if argv[0] not in ("tracks", "agents", "hotspots"):
         argv.append(f"paths.runs_dir={runs}")
     monkeypatch.setattr(sys, "argv", ["asnmpc", *argv])
     with pytest.raises(SystemExit) as exit_:

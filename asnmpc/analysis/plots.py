@@ -208,3 +208,20 @@ def sigma_estimates(series: dict[str, pd.DataFrame], path: Path) -> Path:
         ax[-1, col].set_xlabel("t [s]")
     ax[0, 0].legend(fontsize=8)
     return _save(fig, path)
+
+
+def hotspots(bins: pd.DataFrame, spans: list[tuple[float, float]], path: Path) -> Path:
+    """Along the track (one scenario and track of ``analysis.hotspots.bin_profile``): true-h violation steps per run
+    and the share of runs whose max |e_lat| lies in each bin, per controller, with the hotspot segments shaded."""
+    fig, ax = plt.subplots(2, 1, figsize=(11, 5.5), sharex=True)
+    for c, g in bins.groupby("controller"):
+        ax[0].step(g["start_m"], g["violation_steps"] / g["runs"], where="post", lw=0.9, label=c)
+        ax[1].step(g["start_m"], g["max_runs"] / g["runs"], where="post", lw=0.9, label=c)
+    for a in ax:
+        for start, end in spans:
+            a.axvspan(start, end, color="0.85", zorder=0)
+    ax[0].set_ylabel("violation steps per run")
+    ax[1].set_ylabel("share of runs with their max |e_lat| here")
+    ax[1].set_xlabel("s [m] (hotspots shaded)")
+    ax[0].legend(fontsize=8)
+    return _save(fig, path)
