@@ -114,6 +114,12 @@ CASES = [
     (["eval", "--controller", "ssnmpc", "--reference", "asnmpc"], "--reference asnmpc: expected one of the controllers"),
     (["eval", "--scenario", "stormy"], "unknown scenario 'stormy'"),
     (["hotspots", "{tmp}/empty"], "no finished jobs"),
+    (["eval", "--controller", "asnmpc+nowhere"], "expected an SNMPC controller+kappa schedule"),
+    (["eval", "--controller", "nmpc+monteblanco-exits"], "expected an SNMPC controller+kappa schedule"),
+    (["eval", "--controller", "asnmpc+monteblanco-exits@high"], "expected a number after @, got 'high'"),
+    (["eval", "--controller", "asnmpc+monteblanco-exits", "--track", "modena"], "placed on track 'monteblanco', but the run is on 'modena'"),
+    (["train", "kappa_schedule=monteblanco-exits", "rl.kappa_schedule.kappa=5"], "rl.kappa_schedule.kappa: expected a kappa in [0, 2]"),
+    (["train", "kappa_schedule=monteblanco-exits", "rl.kappa_schedule.spans=[[40,20]]"], "rl.kappa_schedule.spans"),
     (["hotspots", "{tmp}/nowhere", "--bin-m", "0"], "--bin-m: expected a bin length > 0 m"),
 ]
 

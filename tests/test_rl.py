@@ -623,3 +623,20 @@ def test_selection_episodes_take_the_scenarios_in_turn():
     assert cfgs[0] == with_scenario(dataclasses.replace(evaluation_config(cfg), rl=cfgs[0].rl), "inaccurate")
     plain, _ = compose_config(robust)
     assert evaluation_configs(plain) == [evaluation_config(plain)] * 5
+
+
+@pytest.mark.parametrize("start_s, span, reached", [(795.0, (800.0, 840.0), True), (830.0, (800.0, 840.0), True),
+                                                    (845.0, (800.0, 840.0), False), (300.0, (800.0, 840.0), False),
+                                                    (-3.0, (0.0, 20.0), True)])
+def test_a_kappa_schedule_sets_kappa_where_the_interval_reaches_its_span(start_s, span, reached):
+    env = _env("disturbance=none", "kappa_schedule=monteblanco-exits", f"rl.kappa_schedule.spans=[[{span[0]},{span[1]}]]")
+    lap = env.track.length
+    env.reset(seed=0, options={"start_s": start_s % lap})
+    _, _, _, _, info = env.step(np.array([4, 7]))
+    driven = env.loop.log(0, env.loop.k)
+    # the stretch driven in the interval, unwrapped across the lap's end, against the span (here and one lap on)
+    s = np.unwrap(driven["s"].to_numpy(), period=lap)
+    overlaps = any(s.min() < b + k * lap and s.max() >= a + k * lap for a, b in [span] for k in (0, 1))
+    assert overlaps == reached
+    assert info["kappa"] == (0.6 if reached else 0.4)
+    assert (driven["kappa"] == info["kappa"]).all()

@@ -15,7 +15,7 @@ from asnmpc.experiments.build import build_controller, build_loop, build_track, 
 from asnmpc.experiments.config import AppConfig, compose_config
 from asnmpc.experiments.scenarios import with_scenario
 from asnmpc.rl.env import AsnmpcEnv
-from asnmpc.rl.spaces import ActionCodec
+from asnmpc.rl.spaces import KAPPA_MAX, ActionCodec
 from asnmpc.track.generator import random_layout
 from asnmpc.track.store import layout_track
 from asnmpc.track.track import Track
@@ -36,6 +36,7 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
         raise UserError(f"rl.time_limit_s: expected > 0, got {cfg.rl.time_limit_s}")
     check_choice("rl.reward_violated_mode", cfg.rl.reward_violated_mode, VIOLATED_MODES)
     check_assumption_factor(cfg)
+    check_kappa_schedule(cfg)
     fixed = fixed_assumptions(cfg)
     if cfg.rl.observe_estimate and cfg.estimator.name == "none":
         raise UserError("rl.observe_estimate: the agent observes the online noise estimate, so it needs estimator=innovation (got estimator=none)")
@@ -58,6 +59,23 @@ def check_assumption_factor(cfg: AppConfig) -> None:
         if on and (cfg.controller.sigma_assumption != "accurate" or cfg.disturbance.name == "none"):
             raise UserError(f"{key}: replaces the accurate assumption, so it needs noise and controller.sigma_assumption=accurate "
                             f"(got disturbance={cfg.disturbance.name}, controller.sigma_assumption={cfg.controller.sigma_assumption})")
+
+
+def check_kappa_schedule(cfg: AppConfig) -> None:
+    """``rl.kappa_schedule``: spans [s_start, s_end) with 0 <= s_start < s_end (m) of the run's own track, and a
+    kappa in the agent's range."""
+    schedule = cfg.rl.kappa_schedule
+    if not schedule.spans:
+        return
+    if schedule.track != cfg.track.name:
+        raise UserError(f"rl.kappa_schedule: placed on track '{schedule.track}', but the run is on '{cfg.track.name}' "
+                        "(expected a schedule of the run's track)")
+    for span in schedule.spans:
+        numeric = isinstance(span, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in span)
+        if not numeric or len(span) != 2 or not all(np.isfinite(span)) or not 0 <= span[0] < span[1]:
+            raise UserError(f"rl.kappa_schedule.spans: expected [s_start, s_end] with 0 <= s_start < s_end (m), got {span}")
+    if not 0 <= schedule.kappa <= KAPPA_MAX:
+        raise UserError(f"rl.kappa_schedule.kappa: expected a kappa in [0, {KAPPA_MAX:g}], got {schedule.kappa:g}")
 
 
 def fixed_assumptions(cfg: AppConfig) -> list[list[float]]:

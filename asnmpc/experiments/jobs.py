@@ -18,9 +18,10 @@ from asnmpc.errors import UserError
 from asnmpc.experiments.agents import shipped_policy
 from asnmpc.experiments.build import build_controller, build_loop, build_track, noise_free
 from asnmpc.experiments.config import check_effective, compose_config, to_yaml
-from asnmpc.experiments.controllers import CONTROLLERS, STATIC_PATTERN
+from asnmpc.experiments.controllers import CONTROLLERS, SCHEDULED_PATTERN, STATIC_PATTERN
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.scenarios import scenario_overrides
+from asnmpc.paths import CONF_DIR
 from asnmpc.rl.policy import LAYOUT, load_policy
 from asnmpc.rl.spaces import ESTIMATE_FIELDS
 
@@ -64,22 +65,45 @@ def parse_static(name: str) -> tuple[float, int] | None:
     return None
 
 
+def kappa_schedules() -> list[str]:
+    """The hand placements of kappa (``conf/kappa_schedule/*.yaml``) but ``none``."""
+    return sorted(p.stem for p in (CONF_DIR / "kappa_schedule").glob("*.yaml") if p.stem != "none")
+
+
+def split_scheduled(name: str) -> tuple[str, str | None, float | None]:
+    """(controller, kappa schedule, its kappa or None) of a ``SCHEDULED_PATTERN`` name; (name, None, None) otherwise."""
+    base, sep, placed = name.partition("+")
+    if not sep:
+        return name, None, None
+    schedule, at, kappa = placed.partition("@")
+    if schedule not in kappa_schedules() or base == "nmpc":
+        known = ", ".join(kappa_schedules())
+        raise UserError(f"controller '{name}': expected an SNMPC controller+kappa schedule ({known}), optionally @kappa")
+    try:
+        return base, schedule, float(kappa) if at else None
+    except ValueError:
+        raise UserError(f"controller '{name}': expected a number after @, got '{kappa}'") from None
+
+
 def controller_overrides(name: str) -> list[str]:
-    """Config overrides of a controller name, including the parametric ``STATIC_PATTERN``."""
+    """Config overrides of a controller name, including the parametric ``STATIC_PATTERN`` and ``SCHEDULED_PATTERN``."""
+    base, schedule, kappa = split_scheduled(name)
+    if schedule is not None:
+        return [*controller_overrides(base), f"kappa_schedule={schedule}", *([f"rl.kappa_schedule.kappa={kappa}"] if kappa is not None else [])]
     if name in CONTROLLERS:
         return list(CONTROLLERS[name][0])
     static = parse_static(name)
     if static is not None:
         kappa, n_u = static
         return ["controller=snmpc", "adapt=none", f"controller.mpc.kappa={kappa}", f"controller.mpc.n_u={n_u}"]
-    raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, or {STATIC_PATTERN})")
+    raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, {STATIC_PATTERN}, or {SCHEDULED_PATTERN})")
 
 
 def policy_for(job: Job) -> Path | None:
     controller_overrides(job.controller)
     if job.policy is not None:
         return Path(job.policy)
-    agent = CONTROLLERS.get(job.controller, ([], None))[1]
+    agent = CONTROLLERS.get(split_scheduled(job.controller)[0], ([], None))[1]
     return shipped_policy(agent) if agent else None
 
 

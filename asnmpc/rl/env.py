@@ -11,6 +11,7 @@ Reward (paper Eq. 6): -A if any call in the interval had a status other than ``o
 if the true vehicle's h exceeded 1 + tolerance or it left the track; else A exp(-max |e_lat| / sigma_lat).
 With ``reward_violated_mode: add`` a violated interval earns the tracking term plus ``reward_violated`` instead,
 so its lateral error still counts.
+A ``kappa_schedule`` replaces the agent's kappa on given stretches of the track (a hand placement to compare with).
 An episode is one lap (terminated), or ends on leaving the track or a NaN (terminated); it is
 truncated at the first infeasible interval (when configured) or at the time limit.
 """
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -29,6 +31,17 @@ from asnmpc.sim.simulator import ClosedLoop
 from asnmpc.track.track import Track
 
 OBS_CLIP = 10.0
+
+
+@dataclass
+class KappaSchedule:
+    """A hand placement of the tightening: an interval whose stretch of the reference (the part of the window the
+    SNMPC will have driven when the agent acts next) reaches one of ``spans`` ([s_start_m, s_end_m) along
+    ``track``) runs at ``kappa`` instead of the agent's choice. No spans: off."""
+
+    track: str = ""
+    spans: list[Any] = field(default_factory=list)  # [s_start_m, s_end_m] pairs (OmegaConf types no nested list of floats)
+    kappa: float = 0.0
 
 
 @dataclass
@@ -61,6 +74,7 @@ class EnvSettings:
     assumption_scenario_share: float = 0.5
     # The agent also observes the online noise estimate (``estimator=innovation``; the assumption until it is ready).
     observe_estimate: bool = False
+    kappa_schedule: KappaSchedule = field(default_factory=KappaSchedule)
 
 
 class AsnmpcEnv(gym.Env):
@@ -81,6 +95,7 @@ class AsnmpcEnv(gym.Env):
         self.track, self.mpc = loop.track, loop.controller
         n_p, ts = self.mpc.s.N, self.mpc.s.Ts
         self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / loop.cfg.dt)), 1)
+        self._interval_nodes = int(np.ceil(self.n_switch * loop.cfg.dt / ts))  # reference nodes one interval covers
         self.ref_idx = np.arange(0, n_p + 1, settings.ref_stride)
         self.fields = observation_fields(len(self.ref_idx), settings.observe_estimate)
         self._scale = np.array([s for _, s in self.fields], dtype=np.float64)
@@ -164,8 +179,18 @@ class AsnmpcEnv(gym.Env):
         self._last = np.zeros(4)
         return self._observation(), {"start_s": start, "noise_seed": noise_seed}
 
+    def _on_scheduled_span(self) -> bool:
+        """Whether the coming interval's stretch of the reference reaches a span of ``kappa_schedule``."""
+        spans = self.settings.kappa_schedule.spans
+        if not spans:
+            return False
+        s = self.loop.ref.s[: self._interval_nodes + 1] % self.track.length
+        return any(bool(((s >= a) & (s < b)).any()) for a, b in spans)
+
     def step(self, action):
         kappa, n_u = self.codec.decode(action)
+        if self._on_scheduled_span():
+            kappa = self.settings.kappa_schedule.kappa
         self.mpc.set_params(kappa=kappa, n_u=n_u)
         k0 = self.loop.k
         self.loop.advance(self.n_switch)

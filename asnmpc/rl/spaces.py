@@ -13,6 +13,7 @@ MODES = ("both", "kappa", "uph", "none")
 # The MPC parameters (``controller.mpc.<name>``) each mode adapts; the others stay fixed.
 ADAPTED = {"both": ("kappa", "n_u"), "kappa": ("kappa",), "uph": ("n_u",), "none": ()}
 KAPPA_STEPS = 21  # kappa = 0.0, 0.1, ..., 2.0
+KAPPA_MAX = 0.1 * (KAPPA_STEPS - 1)
 
 
 @dataclass(frozen=True)
