@@ -207,7 +207,8 @@ def hotspots(
     if cover.empty:
         console.print(f"no true-h violations in {folder}: no hotspots")
     shown = [{"scenario": r.scenario, "track": r.track, "controller": r.controller, "hotspots [m]": r.segments,
-              "share of violation steps": f"{100 * r.violation_share:.0f} %", f"runs with max |e_lat| in or {after_m:g} m after": f"{r.runs_max_near} / {r.runs}"}
+              "share of violation steps": f"{100 * r.violation_share:.0f} %", f"runs with max |e_lat| in or {after_m:g} m after": f"{r.runs_max_near} / {r.runs}",
+              "runs with max |e_lat| in a violated interval": f"{r.runs_max_in_violated_interval} / {r.runs}"}
              for r in cover.itertuples()]
     console.print(_table(f"hotspots: the fewest {bin_m:g} m bins holding {100 * share:g} % of the violation steps of "
                          f"{reference or 'all controllers'}, per scenario and track (per segment: hotspots.csv)", shown))

@@ -39,7 +39,9 @@ def _study(folder, logs: dict[tuple[str, int], pd.DataFrame]):
         job = folder / "jobs" / f"{controller}__inaccurate__ring__s{seed}"
         job.mkdir(parents=True)
         log.to_parquet(job / "log.parquet", index=False)
-        (job / "config.yaml").write_text(f"sim:\n  h_tolerance: {H_TOLERANCE}\n")
+        # agent intervals of 0.5 x 10 x 0.1 s = 0.5 s: 25 steps of 0.02 s, 6.25 m at 0.25 m a step
+        (job / "config.yaml").write_text(f"sim:\n  h_tolerance: {H_TOLERANCE}\n  dt: 0.02\nrl:\n  switch_fraction: 0.5\n"
+                                         "controller:\n  mpc:\n    N: 10\n    Ts: 0.1\n")
         summary = summarize(log, "duration", None, H_TOLERANCE)
         (job / "summary.json").write_text(json.dumps({"controller": controller, "scenario": "inaccurate", "track": "ring", "seed": seed, **summary}))
 
@@ -83,6 +85,17 @@ def test_segments_and_the_max_error_near_them(tmp_path):
     cover = coverage(segment_table(runs, bins, share=1.0, after_m=20.0, reference="a"), runs, after_m=20.0).set_index("controller")
     assert cover.loc["a", "violation_share"] == pytest.approx(1.0)
     assert cover.loc["a", "runs_max_near"] == 1  # only the wrapped one is within 20 m
+
+
+def test_runs_whose_max_falls_in_a_violated_agent_interval(tmp_path):
+    rng = np.random.default_rng(2)
+    # violations at 100-101 m: steps 400-403, in the interval of steps 400-424 (100-106.25 m) only
+    logs = {("a", 0): _log(rng, [(100, 101)], 105.0), ("a", 1): _log(rng, [(100, 101)], 107.0), ("a", 2): _log(rng, [(100, 101)], 99.0)}
+    _study(tmp_path, logs)
+    runs = load_runs(tmp_path)
+    assert {r.interval_steps for r in runs} == {25}
+    cover = coverage(segment_table(runs, bin_profile(runs, 20.0), 1.0, 0.0), runs, 0.0)
+    assert cover.runs_max_in_violated_interval.tolist() == [1]  # 105 m shares the interval; 107 m and 99 m do not
 
 
 def test_the_command_writes_its_tables_and_figure_and_nothing_on_bad_input(tmp_path, monkeypatch, capsys):

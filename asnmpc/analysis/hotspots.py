@@ -4,7 +4,9 @@ The track is cut into bins of ``bin_m`` metres of arc length s. Per controller, 
 the true-h violation steps (h > 1 + ``sim.h_tolerance``, as ``constraint_violations``) and the runs whose max |e_lat|
 lies in it. The hotspots are the fewest bins that hold ``share`` of the violation steps, merged into contiguous
 segments; each segment gets, per controller, its violation steps per run, the mean over runs of the largest |e_lat|
-inside it, and the runs whose max |e_lat| lies in it or at most ``after_m`` after its end.
+inside it, and the runs whose max |e_lat| lies in it or at most ``after_m`` after its end. Per controller, the runs
+whose max |e_lat| falls in an agent interval with a violation count too: the paper's reward gives such an interval a
+fixed value, whatever its error.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from omegaconf import OmegaConf
 
 from asnmpc.atomic import write_atomic
 from asnmpc.errors import UserError
+from asnmpc.rl.env import switch_steps
 
 COLUMNS = ["s", "h", "e_lat", "ref_v"]
 GROUP = ["scenario", "track", "controller"]
@@ -32,6 +35,7 @@ class Run:
     track: str
     seed: int
     h_limit: float  # 1 + sim.h_tolerance
+    interval_steps: int  # closed-loop steps of one agent interval (``rl.env.switch_steps``), from the run's start
     log: pd.DataFrame
 
 
@@ -47,9 +51,10 @@ def load_runs(folder: Path) -> list[Run]:
         if missing:
             raise UserError(f"{job}: no {' or '.join(missing)} (expected each finished job's log and config)")
         summary = json.loads((job / "summary.json").read_text())
-        h_tolerance = float(OmegaConf.load(job / "config.yaml").sim.h_tolerance)
-        runs.append(Run(summary["controller"], summary["scenario"], summary["track"], int(summary["seed"]), 1.0 + h_tolerance,
-                        pd.read_parquet(job / "log.parquet", columns=COLUMNS)))
+        cfg = OmegaConf.load(job / "config.yaml")
+        interval = switch_steps(cfg.rl.switch_fraction, cfg.controller.mpc.N, cfg.controller.mpc.Ts, cfg.sim.dt)
+        runs.append(Run(summary["controller"], summary["scenario"], summary["track"], int(summary["seed"]), 1.0 + float(cfg.sim.h_tolerance),
+                        interval, pd.read_parquet(job / "log.parquet", columns=COLUMNS)))
     return runs
 
 
@@ -115,15 +120,17 @@ def segment_table(runs: list[Run], bins: pd.DataFrame, share: float, after_m: fl
 
 
 def coverage(table: pd.DataFrame, runs: list[Run], after_m: float) -> pd.DataFrame:
-    """Per (scenario, track, controller): the segments, the share of the violation steps they hold, and the runs whose
-    max |e_lat| lies in one of them or at most ``after_m`` after it."""
+    """Per (scenario, track, controller): the segments, the share of the violation steps they hold, the runs whose
+    max |e_lat| lies in one of them or at most ``after_m`` after it, and the runs whose max |e_lat| falls in an agent
+    interval with a violation."""
     grouped, length = _grouped(runs), _lap_lengths(runs)
     rows = []
     for (sc, tr, c), g in table.groupby(GROUP):
         group = grouped[(sc, tr, c)]
         near = _near(group, list(zip(g.start_m, g.end_m)), after_m, length[tr])
         rows.append({"scenario": sc, "track": tr, "controller": c, "segments": ", ".join(f"{a:g}-{b:g}" for a, b in zip(g.start_m, g.end_m)),
-                     "violation_share": float(g.violation_share.sum()), "runs_max_near": int(near.sum()), "runs": len(group)})
+                     "violation_share": float(g.violation_share.sum()), "runs_max_near": int(near.sum()),
+                     "runs_max_in_violated_interval": sum(_max_in_violated_interval(r) for r in group), "runs": len(group)})
     return pd.DataFrame(rows)
 
 
@@ -158,6 +165,13 @@ def write(folder: Path, bin_m: float, share: float, after_m: float, reference: s
 def _s_of_max(run: Run) -> float:
     """The arc length (m) where the run's |e_lat| is largest."""
     return float(run.log["s"].iloc[int(np.argmax(np.abs(run.log["e_lat"].to_numpy())))])
+
+
+def _max_in_violated_interval(run: Run) -> bool:
+    """Whether the agent interval (``interval_steps`` long, from the run's first step) that holds the run's max
+    |e_lat| has a true-h violation."""
+    first = int(np.argmax(np.abs(run.log["e_lat"].to_numpy()))) // run.interval_steps * run.interval_steps
+    return bool((run.log["h"].to_numpy()[first:first + run.interval_steps] > run.h_limit).any())
 
 
 def _near(group: list[Run], spans: list[tuple[float, float]], after_m: float, length_m: float) -> np.ndarray:

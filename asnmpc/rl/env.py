@@ -33,6 +33,11 @@ from asnmpc.track.track import Track
 OBS_CLIP = 10.0
 
 
+def switch_steps(switch_fraction: float, n_p: int, ts: float, dt: float) -> int:
+    """Closed-loop steps of one agent interval: T_sw = ``switch_fraction`` N_p T_s (s), at least one step of ``dt``."""
+    return max(int(round(switch_fraction * n_p * ts / dt)), 1)
+
+
 @dataclass
 class KappaSchedule:
     """A hand placement of the tightening: an interval whose stretch of the reference (the part of the window the
@@ -94,7 +99,7 @@ class AsnmpcEnv(gym.Env):
         self.track_source = track_source
         self.track, self.mpc = loop.track, loop.controller
         n_p, ts = self.mpc.s.N, self.mpc.s.Ts
-        self.n_switch = max(int(round(settings.switch_fraction * n_p * ts / loop.cfg.dt)), 1)
+        self.n_switch = switch_steps(settings.switch_fraction, n_p, ts, loop.cfg.dt)
         self._interval_nodes = int(np.ceil(self.n_switch * loop.cfg.dt / ts))  # reference nodes one interval covers
         self.ref_idx = np.arange(0, n_p + 1, settings.ref_stride)
         self.fields = observation_fields(len(self.ref_idx), settings.observe_estimate)
