@@ -195,9 +195,9 @@ def agents_select(
 @app.command()
 def hotspots(
     folder: Path = typer.Argument(..., help="A folder of asnmpc eval, ablate or agents select."),
-    bin_m: float = typer.Option(20.0, "--bin-m", help="Bin length along the track [m]."),
+    bin_m: float = typer.Option(20.0, "--bin-m", help="Bin length along the track (m)."),
     share: float = typer.Option(0.9, help="The share of the violation steps the hotspot bins hold (fewest bins first)."),
-    after_m: float = typer.Option(60.0, "--after-m", help="A run's max |e_lat| up to this far after a hotspot counts as near it [m]."),
+    after_m: float = typer.Option(60.0, "--after-m", help="A run's max |e_lat| up to this far after a hotspot counts as near it (m)."),
     reference: Optional[str] = typer.Option(None, help="The controller whose violations define the hotspots (default: all controllers together)."),
 ) -> None:
     """Where along the track the violations and each run's max |e_lat| lie: hotspots.csv, hotspot_bins.csv and plots."""
