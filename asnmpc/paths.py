@@ -17,6 +17,11 @@ CONF_DIR = PACKAGE_DIR / "conf" if _INSTALLED else PACKAGE_DIR.parent / "conf"
 BUILTIN_TRACKS_DIR = PACKAGE_DIR / "tracks" if _INSTALLED else PACKAGE_DIR.parent / "tracks"
 
 
+def group_options(group: str) -> list[str]:
+    """The options of a config group: the names of ``conf/<group>/*.yaml``, sorted."""
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
 def runs_home() -> Path:
     """Default runs folder: ``runs/`` in the checkout, else ``runs/`` in the working folder."""
     return (REPO_ROOT if REPO_ROOT is not None else Path.cwd()) / "runs"

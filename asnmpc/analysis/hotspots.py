@@ -108,8 +108,10 @@ def segment_table(runs: list[Run], bins: pd.DataFrame, share: float, after_m: fl
             for c in sorted(set(b.controller)):
                 group = grouped[(sc, tr, c)]
                 inside = [r.log[(r.log["s"] >= start) & (r.log["s"] < end)] for r in group]
-                total = int(b.loc[b.controller == c, "violation_steps"].sum())
-                steps = sum(int((log["h"] > r.h_limit).sum()) for log, r in zip(inside, group))
+                mine = b[b.controller == c]
+                centre = (mine["start_m"] + mine["end_m"]) / 2  # the segment is a union of whole bins
+                total = int(mine["violation_steps"].sum())
+                steps = int(mine.loc[(centre > start) & (centre < end), "violation_steps"].sum())
                 rows.append({"scenario": sc, "track": tr, "controller": c, "start_m": start, "end_m": end,
                              "ref_v_median_mps": float(np.median(np.concatenate([log["ref_v"].to_numpy() for log in inside]))),
                              "violation_steps_per_run": steps / len(group), "violation_share": steps / total if total else float("nan"),

@@ -21,7 +21,7 @@ from asnmpc.experiments.config import check_effective, compose_config, to_yaml
 from asnmpc.experiments.controllers import CONTROLLERS, SCHEDULED_PATTERN, STATIC_PATTERN
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.scenarios import scenario_overrides
-from asnmpc.paths import CONF_DIR
+from asnmpc.paths import group_options
 from asnmpc.rl.policy import LAYOUT, load_policy
 from asnmpc.rl.spaces import ESTIMATE_FIELDS
 
@@ -67,7 +67,7 @@ def parse_static(name: str) -> tuple[float, int] | None:
 
 def kappa_schedules() -> list[str]:
     """The hand placements of kappa (``conf/kappa_schedule/*.yaml``) but ``none``."""
-    return sorted(p.stem for p in (CONF_DIR / "kappa_schedule").glob("*.yaml") if p.stem != "none")
+    return [name for name in group_options("kappa_schedule") if name != "none"]
 
 
 def split_scheduled(name: str) -> tuple[str, str | None, float | None]:

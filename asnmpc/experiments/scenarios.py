@@ -9,12 +9,12 @@ import yaml
 
 from asnmpc.errors import UserError
 from asnmpc.experiments.config import AppConfig, compose_config
-from asnmpc.paths import CONF_DIR
+from asnmpc.paths import CONF_DIR, group_options
 
 
 def scenarios() -> list[str]:
     """The scenario group's options (``conf/scenario/*.yaml``)."""
-    return sorted(p.stem for p in (CONF_DIR / "scenario").glob("*.yaml"))
+    return group_options("scenario")
 
 
 def scenario_overrides(name: str) -> list[str]:
