@@ -216,6 +216,24 @@ def hotspots(
 
 
 @app.command()
+def front(folder: Path = typer.Argument(..., help="A folder of asnmpc eval, ablate or agents select with static SNMPCs ssnmpc-k<kappa>-n<n_u>.")) -> None:
+    """Each controller against the static front of the folder's ssnmpc-k<kappa>-n<n_u>, per scenario and track: front.csv and plots."""
+    from asnmpc.experiments.front import write
+
+    table, figures = write(folder)
+    shown = [{"scenario": r.scenario, "track": r.track, "controller": r.controller, "seeds": r.seeds,
+              "violations per run": f"{r.constraint_violations:.1f} ± {r.constraint_violations_ci95:.1f}",
+              "max |e_lat| [m]": f"{r.max_abs_e_lat_m:.3f} ± {r.max_abs_e_lat_m_ci95:.3f}", "position": r.position,
+              "static pairs better (paired)": r.beaten_by or "none", "static pairs it beats (paired)": r.beats or "none"}
+             for r in table[table.kind == "compared"].itertuples()]
+    fronts = table[(table.kind == "static grid") & (table.position == "on")]
+    console.print(_table("the controllers against the static front (the means' position; the paired verdicts over seeds)", shown))
+    for (sc, tr), f in fronts.groupby(["scenario", "track"], sort=True):
+        console.print(f"static front, {sc} on {tr}: " + ", ".join(f.sort_values("constraint_violations").controller))
+    console.print(f"written: {folder / 'front.csv'} and {len(figures)} figures in {folder / 'plots'}")
+
+
+@app.command()
 def simulate(
     track: Optional[str] = typer.Option(None, help="Track name or file (default: monteblanco)."),
     controller: Optional[str] = typer.Option(None, help="Controller (default: baseline)."),

@@ -121,6 +121,7 @@ CASES = [
     (["train", "kappa_schedule=monteblanco-exits", "rl.kappa_schedule.kappa=5"], "rl.kappa_schedule.kappa: expected a kappa in [0, 2]"),
     (["train", "kappa_schedule=monteblanco-exits", "rl.kappa_schedule.spans=[[40,20]]"], "rl.kappa_schedule.spans"),
     (["hotspots", "{tmp}/nowhere", "--bin-m", "0"], "--bin-m: expected a bin length > 0 m"),
+    (["front", "{tmp}/empty"], "no finished jobs"),
 ]
 
 
@@ -129,7 +130,7 @@ def test_bad_input_is_one_error_line(tmp_path, monkeypatch, capsys, args, needle
     _files(tmp_path)
     runs = tmp_path / "runs"
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
-    if argv[0] not in ("tracks", "agents", "hotspots"):
+    if argv[0] not in ("tracks", "agents", "hotspots", "front"):
         argv.append(f"paths.runs_dir={runs}")
     monkeypatch.setattr(sys, "argv", ["asnmpc", *argv])
     with pytest.raises(SystemExit) as exit_:

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
+from asnmpc.analysis.tables import finished_jobs
 from asnmpc.atomic import write_atomic
 from asnmpc.errors import UserError
 from asnmpc.rl.env import switch_steps
@@ -42,11 +43,8 @@ class Run:
 def load_runs(folder: Path) -> list[Run]:
     """The finished jobs of an ``eval``, ``ablate`` or ``agents select`` folder (each with summary.json,
     log.parquet and config.yaml)."""
-    jobs = sorted(p.parent for p in Path(folder).glob("jobs/*/summary.json"))
-    if not jobs:
-        raise UserError(f"{folder}: no finished jobs (expected a folder of asnmpc eval, ablate or agents select, with jobs/*/summary.json)")
     runs = []
-    for job in jobs:
+    for job in finished_jobs(folder):
         missing = [name for name in ("log.parquet", "config.yaml") if not (job / name).is_file()]
         if missing:
             raise UserError(f"{job}: no {' or '.join(missing)} (expected each finished job's log and config)")

@@ -4,7 +4,9 @@ per run) with 95 % intervals, the front of the static grid, and where each other
 Both axes are minimised. A point dominates another when it is no worse on both and better on one. The
 static front is the grid's non-dominated set; a controller that no grid point dominates and that
 dominates some point of the front lies below the front (better), one that neither dominates nor is dominated
-lies on it, and one that some grid point dominates lies above it (worse).
+lies on it, and one that some grid point dominates lies above it (worse). The positions read the means; the
+paired verdicts (``analysis.tables.verdict``, by seed) say which grid points beat each controller, and which it beats,
+with 95 % intervals.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from asnmpc.analysis.tables import mean_ci
+from asnmpc.analysis.tables import mean_ci, paired_axes, verdict
 
 X, Y = "constraint_violations", "max_abs_e_lat_m"
 
@@ -45,11 +47,31 @@ def position(point: pd.Series, grid: pd.DataFrame) -> str:
     return "below" if any(_dominates(p, q) for q in v) else "on"
 
 
+def paired_dominance(grid_runs: pd.DataFrame, runs: pd.DataFrame) -> tuple[list[str], list[str]]:
+    """The grid points whose paired verdict against the one controller of ``runs`` is ``better`` (they beat it),
+    and those whose verdict is ``worse`` (it beats them), over the seeds both have."""
+    beaten_by, beats = [], []
+    for g, r in grid_runs.groupby("controller", sort=True):
+        paired = r.merge(runs[["seed", X, Y]], on="seed", suffixes=("", "_ref"))
+        (_, g_lo, g_hi), (_, d_lo, d_hi) = paired_axes(paired) if len(paired) else ((np.nan,) * 3, (np.nan,) * 3)
+        v = verdict(g_lo, g_hi, d_lo, d_hi)
+        if v == "better":
+            beaten_by.append(g)
+        elif v == "worse":
+            beats.append(g)
+    return beaten_by, beats
+
+
 def pareto_table(grid_runs: pd.DataFrame, other_runs: pd.DataFrame) -> pd.DataFrame:
-    """The grid's points with ``on_front``, then the other controllers' with their ``position``."""
+    """The grid's points with ``position`` ``on`` (the front) or ``above``, then the other controllers' with their
+    ``position`` and the grid points that beat them (``beaten_by``) and that they beat (``beats``) by the paired
+    verdict, each joined by ``;``."""
     grid = points(grid_runs, "static grid")
     on = set(front(grid).controller)
     grid["position"] = ["on" if c in on else "above" for c in grid.controller]
     others = points(other_runs, "compared")
     others["position"] = [position(r, grid) for _, r in others.iterrows()]
+    dominance = [paired_dominance(grid_runs, other_runs[other_runs.controller == c]) for c in others.get("controller", [])]
+    others["beaten_by"] = [";".join(b) for b, _ in dominance]
+    others["beats"] = [";".join(w) for _, w in dominance]
     return pd.concat([grid, others], ignore_index=True)

@@ -136,7 +136,7 @@ def static_grid(table: pd.DataFrame, path: Path) -> Path:
     return _save(fig, path)
 
 
-def pareto(table: pd.DataFrame, path: Path) -> Path:
+def pareto(table: pd.DataFrame, path: Path, title: str | None = None) -> Path:
     """Mean max |e_lat| against true-h violations per run (95 % intervals): the static grid in grey with
     its front, the compared controllers labelled (``analysis.pareto.pareto_table``)."""
     from asnmpc.analysis.pareto import X, Y, front
@@ -148,11 +148,15 @@ def pareto(table: pd.DataFrame, path: Path) -> Path:
                 elinewidth=0.6, label="static grid (kappa, n_u)")
     f = front(grid)
     ax.step(f[X], f[Y], where="post", color="0.3", lw=1.2, label="static front")
+    for _, r in f.iterrows():
+        ax.annotate(r.controller.removeprefix("ssnmpc-"), (r[X], r[Y]), xytext=(3, 3), textcoords="offset points", fontsize=6, color="0.3")
     for _, r in other.iterrows():
         ax.errorbar([r[X]], [r[Y]], xerr=[0 if np.isnan(r[f"{X}_ci95"]) else r[f"{X}_ci95"]],
                     yerr=[0 if np.isnan(r[f"{Y}_ci95"]) else r[f"{Y}_ci95"]], fmt="s", ms=6, capsize=3, label=f"{r.controller} ({r.position})")
     ax.set_xlabel("true-h violations per run [steps]")
     ax.set_ylabel("mean max |e_lat| [m]")
+    if title:
+        ax.set_title(title)
     ax.legend(fontsize=8)
     return _save(fig, path)
 

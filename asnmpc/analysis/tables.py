@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from asnmpc.errors import UserError
 from asnmpc.sim.metrics import SUMMARY_KEYS
 
 KEYS = ["controller", "scenario", "track", "seed"]
@@ -16,6 +17,14 @@ METRICS = [k for k in SUMMARY_KEYS if k not in ("stop_reason", "lap_completed", 
 # The run's sum of the paper's interval reward (Eq. 6, what the agent is trained on), for the runs through the
 # RL environment (every SNMPC); absent for the NMPC.
 RETURN = "episode_return"
+
+
+def finished_jobs(folder: Path) -> list[Path]:
+    """The job folders (with summary.json) of an ``eval``, ``ablate`` or ``agents select`` folder; none is a user's mistake."""
+    jobs = sorted(p.parent for p in Path(folder).glob("jobs/*/summary.json"))
+    if not jobs:
+        raise UserError(f"{folder}: no finished jobs (expected a folder of asnmpc eval, ablate or agents select, with jobs/*/summary.json)")
+    return jobs
 
 
 def collect_runs(jobs_dir: Path) -> pd.DataFrame:
@@ -97,6 +106,14 @@ def verdict(gain_lo: float, gain_hi: float, diff_lo: float, diff_hi: float) -> s
     return "worse" if tracking + constraints < 0 else "no difference"
 
 
+def paired_axes(paired: pd.DataFrame) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """From runs merged by seed with the reference's columns suffixed ``_ref``: the gain in max |e_lat| (%) and the
+    difference in true-h violations per run, each (value, 95 % lo, hi) by the paired bootstrap; ``verdict`` reads them."""
+    gain = paired_bootstrap(paired["max_abs_e_lat_m_ref"].to_numpy(), paired["max_abs_e_lat_m"].to_numpy())
+    diff = paired_difference(paired["constraint_violations_ref"].to_numpy(), paired["constraint_violations"].to_numpy())
+    return gain, diff
+
+
 def with_interval(value: float, lo: float, hi: float, spec: str = ".1f", unit: str = "") -> str:
     """``value unit [lo, hi]`` in ``spec``; empty for no value (nan), no interval for one seed."""
     if np.isnan(value):
@@ -124,8 +141,7 @@ def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
         paired = g.merge(ref[["seed", "max_abs_e_lat_m", "constraint_violations", RETURN]], on="seed", suffixes=("", "_ref"))
         gain = diff = ret = (np.nan, np.nan, np.nan)
         if len(paired) and c != reference:
-            gain = paired_bootstrap(paired["max_abs_e_lat_m_ref"].to_numpy(), paired["max_abs_e_lat_m"].to_numpy())
-            diff = paired_difference(paired["constraint_violations_ref"].to_numpy(), paired["constraint_violations"].to_numpy())
+            gain, diff = paired_axes(paired)
             both = paired[[f"{RETURN}_ref", RETURN]].astype(float).dropna()
             if len(both):
                 ret = paired_difference(both[f"{RETURN}_ref"].to_numpy(), both[RETURN].to_numpy())
