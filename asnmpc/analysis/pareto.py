@@ -53,7 +53,9 @@ def paired_dominance(grid_runs: pd.DataFrame, runs: pd.DataFrame) -> tuple[list[
     beaten_by, beats = [], []
     for g, r in grid_runs.groupby("controller", sort=True):
         paired = r.merge(runs[["seed", X, Y]], on="seed", suffixes=("", "_ref"))
-        (_, g_lo, g_hi), (_, d_lo, d_hi) = paired_axes(paired) if len(paired) else ((np.nan,) * 3, (np.nan,) * 3)
+        if len(paired) < 2:  # no interval, so no verdict
+            continue
+        (_, g_lo, g_hi), (_, d_lo, d_hi) = paired_axes(paired)
         v = verdict(g_lo, g_hi, d_lo, d_hi)
         if v == "better":
             beaten_by.append(g)

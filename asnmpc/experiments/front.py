@@ -16,7 +16,7 @@ from asnmpc.experiments.jobs import parse_static
 
 
 def front_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """``pareto_table`` per scenario and track of ``runs`` that has at least one static SNMPC, labelled with both."""
+    """``pareto_table`` per scenario and track of ``runs`` that has at least one static SNMPC, each row labelled with its scenario and track."""
     tables = []
     for (sc, tr), g in runs.groupby(["scenario", "track"], sort=True):
         static = g.controller.map(parse_static).notna()
