@@ -105,6 +105,7 @@ CASES = [
     (["train", "rl.assumption_scenarios=[nowhere]"], "rl.assumption_scenarios: unknown scenario 'nowhere'"),
     (["train", "rl.assumption_scenarios=[accurate]"], "scenario 'accurate' must fix the SNMPC's sigma_w"),
     (["train", "rl.assumption_scenarios=[inaccurate]", "rl.assumption_scenario_share=1.5"], "rl.assumption_scenario_share"),
+    (["train", "estimator=innovation", "rl.choose_estimate=true"], "so it needs rl.observe_estimate=true"),
     (["train", "rl.assumption_redraw=always"], "rl.assumption_redraw"),
     (["train", "rl.reward_violated_mode=double"], "rl.reward_violated_mode"),
     (["bench", "--estimator", "--seeds", "0"], "--seeds"),

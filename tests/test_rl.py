@@ -16,6 +16,7 @@ from asnmpc.experiments.config import compose_config
 from asnmpc.experiments.env_factory import build_env, rl_overrides
 from asnmpc.rl.policy import check_layout
 from asnmpc.rl.spaces import ActionCodec
+from asnmpc.sim.disturbance import SIGMA_W_KEYS
 from asnmpc.track.track import Track
 
 SHORT = ["rl.time_limit_s=12", "controller.mpc.N=12", "controller.mpc.n_u=8"]
@@ -52,6 +53,22 @@ def test_action_spaces_by_mode():
     assert ActionCodec("uph", 38, 0.42, 25).space == gym.spaces.Discrete(38)
     with pytest.raises(UserError, match="adapt.mode"):
         ActionCodec("all", 38, 0.42, 25)
+
+
+@pytest.mark.parametrize("mode, nvec", [("both", [21, 38, 2]), ("kappa", [21, 2]), ("uph", [38, 2]), ("none", [1, 2])])
+def test_the_choice_of_the_estimate_is_a_last_action_dimension_of_two(mode, nvec):
+    """``choose_estimate`` appends a dimension of 2 to each mode's action: its last entry picks the estimate (1) or
+    the assumption (0), the others decode as without it, and the logit offsets cover every logit."""
+    codec, plain = ActionCodec(mode, 38, 0.42, 25, True), ActionCodec(mode, 38, 0.42, 25)
+    assert codec.space == gym.spaces.MultiDiscrete(nvec)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        action = np.array([rng.integers(n) for n in nvec])
+        assert codec.decode(action) == plain.decode(action[:-1] if len(nvec) > 2 else action[0])
+        assert codec.estimate_chosen(action) == (action[-1] == 1)
+        assert not plain.estimate_chosen(action[:-1])
+    offsets = codec.logit_offsets(2.0)
+    assert len(offsets) == sum(nvec) and list(offsets[-2:]) == [2.0, 0.0]
 
 
 def test_reward_is_exp_of_max_lateral_deviation_without_trouble():
@@ -552,6 +569,43 @@ def test_the_agent_observes_the_online_estimate_after_the_assumption_until_it_is
         _env("rl.observe_estimate=true")
 
 
+def test_the_agent_chooses_what_the_snmpc_assumes_and_always_sees_the_assumption():
+    """``rl.choose_estimate`` under a fixed wrong assumption (inaccurate-high): in an interval whose action picks the
+    estimate the SNMPC assumes the estimate at every step (read at each call), in one that picks the assumption it
+    assumes the scenario's sigma_w; the observation's sigma fields hold the assumption either way, its last three the
+    estimate. Without the estimate observed the option is refused."""
+    env = _env("scenario=inaccurate-high", "estimator=innovation", "rl.observe_estimate=true", "rl.choose_estimate=true",
+               "rl.random_start=false")
+    fixed = np.array([1.5, 1.5, 0.12])
+    obs, _ = env.reset(seed=2)
+    est = env.loop.sigma_estimator
+    calls = []  # at each SNMPC call: what it assumes, and the estimate (NaN while not ready)
+    env.mpc.step = _recording(env.mpc.step, lambda: calls.append(
+        (env.mpc.sigma_w.copy(), np.array([est.sigma()[k] for k in SIGMA_W_KEYS]) if est.ready else np.full(3, np.nan))))
+    for i in range(8):
+        n0 = len(calls)
+        obs, _, _, _, info = env.step(np.array([4, 7, i % 2]))
+        assumed, estimate = (np.array(c) for c in zip(*calls[n0:]))
+        assert info["estimate_chosen"] == bool(i % 2)
+        on_estimate = ~np.isnan(estimate[:, 0]) if i % 2 else np.zeros(len(assumed), bool)
+        np.testing.assert_allclose(assumed[on_estimate], estimate[on_estimate], rtol=1e-12)
+        np.testing.assert_array_equal(assumed[~on_estimate], np.tile(fixed, ((~on_estimate).sum(), 1)))
+        np.testing.assert_allclose(obs[9:12] * env._scale[9:12], fixed, rtol=1e-6)
+        seen = [est.sigma()[k] for k in SIGMA_W_KEYS] if est.ready else fixed
+        np.testing.assert_allclose(obs[-3:] * env._scale[-3:], seen, rtol=1e-6)
+    assert on_estimate.all() and np.all(estimate < fixed)  # the last interval: on the estimate, which is below the assumption
+    with pytest.raises(UserError, match="rl.choose_estimate: .* needs rl.observe_estimate=true"):
+        _env("estimator=innovation", "rl.choose_estimate=true")
+
+
+def _recording(step, record):
+    def recorded(*args):
+        record()
+        return step(*args)
+
+    return recorded
+
+
 def test_a_policy_widened_for_appended_inputs_acts_and_values_as_before():
     """Over random observations and random appended entries, the widened ``both`` agent has the logits and the
     value of the original on the original entries; a layout that changes the original fields is refused."""
@@ -575,6 +629,29 @@ def test_a_policy_widened_for_appended_inputs_acts_and_values_as_before():
         initial_policy("both", layout, [64, 64])
 
 
+def test_a_policy_widened_for_the_choice_of_the_estimate_starts_it_even_and_acts_as_before():
+    """Started from ``both`` with ``rl.choose_estimate``, the policy has ``both``'s kappa and n_u logits and value
+    over random observations, and an even choice of the estimate; only a training (``appended``) may widen the action."""
+    from stable_baselines3 import PPO
+
+    from asnmpc.experiments.agents import shipped_policy
+    from asnmpc.experiments.train import initial_policy
+
+    env = _env("estimator=innovation", "rl.observe_estimate=true", "rl.choose_estimate=true", "controller.mpc.N=38", "controller.mpc.n_u=25")
+    wide = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [64, 64]}, device="cpu")
+    wide.policy.load_state_dict(initial_policy("both", env.layout(), [64, 64]))
+    original = PPO.load(str(shipped_policy("both")), device="cpu")
+    x = torch.as_tensor(np.random.default_rng(1).normal(size=(64, env.observation_space.shape[0])), dtype=torch.float32)
+    with torch.no_grad():
+        *kept, choice = wide.policy.get_distribution(x).distribution
+        for a, b in zip(kept, original.policy.get_distribution(x[:, :-3]).distribution, strict=True):
+            torch.testing.assert_close(a.logits, b.logits, rtol=0, atol=1e-5)
+        torch.testing.assert_close(choice.probs, torch.full((64, 2), 0.5))
+        torch.testing.assert_close(wide.policy.predict_values(x), original.policy.predict_values(x[:, :-3]), rtol=0, atol=1e-5)
+    with pytest.raises(UserError, match="layout mismatch in 'action'"):
+        check_layout(shipped_policy("both"), env.layout(), appended=False)
+
+
 def test_an_evaluation_of_an_agent_that_observes_the_estimate_runs_the_estimator(tmp_path):
     """The job of a policy whose layout has the estimate builds the environment that gives it, and its layout check passes."""
     import shutil
@@ -588,8 +665,12 @@ def test_an_evaluation_of_an_agent_that_observes_the_estimate_runs_the_estimator
     write_layout(tmp_path, layout)
     shutil.copy(shipped_policy("both"), tmp_path / "policy.zip")
     (cfg, _), policy = job_config(Job("asnmpc", "accurate", "monteblanco", 0, str(tmp_path / "policy.zip")), [])
-    assert cfg.rl.observe_estimate and cfg.estimator.name == "innovation"
+    assert cfg.rl.observe_estimate and cfg.estimator.name == "innovation" and not cfg.rl.choose_estimate
     check_layout(policy, build_env(evaluation_config(cfg)).layout())
+    write_layout(tmp_path, _env("estimator=innovation", "rl.observe_estimate=true", "rl.choose_estimate=true", "controller.mpc.N=38",
+                                "controller.mpc.n_u=25").layout())
+    (cfg, _), _ = job_config(Job("asnmpc", "inaccurate", "monteblanco", 0, str(tmp_path / "policy.zip")), [])
+    assert cfg.rl.choose_estimate and cfg.controller.sigma_assumption == "fixed"
 
 
 @pytest.mark.parametrize("name", ["accurate", "inaccurate", "inaccurate-high", "feasibility", "nominal"])

@@ -40,11 +40,15 @@ def build_env(cfg: AppConfig) -> AsnmpcEnv:
     fixed = fixed_assumptions(cfg)
     if cfg.rl.observe_estimate and cfg.estimator.name == "none":
         raise UserError("rl.observe_estimate: the agent observes the online noise estimate, so it needs estimator=innovation (got estimator=none)")
+    if cfg.rl.choose_estimate and (not cfg.rl.observe_estimate or cfg.controller.sigma_assumption == "estimated"):
+        raise UserError("rl.choose_estimate: the agent chooses between the assumption and the online estimate, so it needs "
+                        "rl.observe_estimate=true and controller.sigma_assumption accurate or fixed "
+                        f"(got rl.observe_estimate={cfg.rl.observe_estimate}, controller.sigma_assumption={cfg.controller.sigma_assumption})")
     sim = dataclasses.replace(cfg.sim, duration_s=cfg.rl.time_limit_s, stop_at_lap=cfg.rl.stop_at_lap)
     cfg = dataclasses.replace(cfg, sim=sim)
     mpc = build_controller(cfg)
     assert isinstance(mpc, Mpc)
-    codec = ActionCodec(cfg.adapt.mode, mpc.s.N, mpc.kappa, mpc.n_u)
+    codec = ActionCodec(cfg.adapt.mode, mpc.s.N, mpc.kappa, mpc.n_u, cfg.rl.choose_estimate)
     return AsnmpcEnv(build_loop(cfg, mpc), cfg.rl, codec, track_source(cfg), fixed)
 
 

@@ -122,6 +122,8 @@ def job_config(job: Job, base: list[str]):
         ov.append(f"adapt={layout['action']['mode']}")
         if {f["name"] for f in layout["observation"]} >= {name for name, _ in ESTIMATE_FIELDS}:  # an agent that observes the estimate
             ov += ["estimator=innovation", "rl.observe_estimate=true"]
+        if layout["action"].get("choose_estimate"):  # an agent that chooses between the assumption and the estimate
+            ov.append("rl.choose_estimate=true")
     cfg, node = compose_config(ov)
     cfg.seed = node.seed = job.seed
     check_effective(cfg, base, job.controller)
@@ -158,14 +160,17 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
         env = build_env(cfg)
         model = load_policy(policy, env.layout()) if policy is not None else None
         obs, _ = env.reset(seed=cfg.seed, options={"noise_seed": cfg.seed, "start_s": cfg.sim.start_s})
-        done, episode_return = False, 0.0
+        done, episode_return, chosen = False, 0.0, []
         while not done:
             action = model.predict(obs, deterministic=True)[0] if model is not None else 0  # adapt=none: one action
-            obs, reward, term, trunc, _ = env.step(action)
+            obs, reward, term, trunc, info = env.step(action)
             episode_return += reward
+            chosen.append(info["estimate_chosen"])
             done = term or trunc
         result = env.loop.result()
         result.summary["episode_return"] = episode_return
+        if env.codec.choose_estimate:
+            result.summary["estimate_share"] = float(np.mean(chosen))  # of the agent's intervals
     folder.mkdir(parents=True, exist_ok=True)
     write_text_atomic(folder / "config.yaml", to_yaml(node))
     write_atomic(folder / "log.parquet", lambda p: result.log.to_parquet(p, index=False))

@@ -38,17 +38,19 @@ def initial_policy(init_policy: str, layout: dict, net_arch: list[int]) -> dict:
     """The parameters of the policy that ``ppo.init_policy`` names (a shipped agent, e.g. ``both``, or a policy
     file), once its layout and hidden layers ``net_arch`` are those of the training. A training that observes
     more (fields appended to the policy's, e.g. ``rl.observe_estimate``) starts from it with zero weights on
-    them: from the same policy."""
+    them: from the same policy. One that also chooses the estimate (``rl.choose_estimate``) starts with that choice
+    even."""
     path = shipped_policy(init_policy) if (AGENTS_DIR / init_policy).is_dir() else Path(init_policy)
     if not path.is_file():
         raise UserError(f"ppo.init_policy={init_policy}: no such agent or policy file (agents: "
                         f"{', '.join(sorted(d.name for d in AGENTS_DIR.iterdir() if d.is_dir()))})")
     model = load_policy(path, layout, appended=True)
     n_extra = len(layout["observation"]) - model.observation_space.shape[0]
+    n_extra_logits = sum(layout["action"]["nvec"]) - model.policy.action_net.out_features
     if list(model.policy_kwargs.get("net_arch", [])) != list(net_arch):
         raise UserError(f"ppo.init_policy={init_policy}: its hidden layers are {model.policy_kwargs.get('net_arch')}, "
                         f"expected ppo.net_arch {list(net_arch)}")
-    return widened_params(model, n_extra)
+    return widened_params(model, n_extra, n_extra_logits)
 
 
 def selection_score(cfg: AppConfig) -> SelectionScore:

@@ -5,7 +5,9 @@ kinematic state (v_lon, v_lat, psi_dot, delta_f, a); the last interval's max |e_
 any SNMPC call was infeasible, whether a constraint was violated; the SNMPC's assumed sigma_w; the
 current kappa and T_u / T_p; the reference ahead (x, y in the measured ego frame, v) at every
 ``ref_stride``-th of the N_p + 1 reference points; and with ``observe_estimate`` the online estimate of
-sigma_w. No map coordinate enters, so the observation does not change under a rigid motion of the whole map.
+sigma_w. With ``choose_estimate`` the agent also picks, for each interval, whether the SNMPC assumes the
+configured sigma_w (the assumption, which the sigma fields then always show) or the online estimate. No map
+coordinate enters, so the observation does not change under a rigid motion of the whole map.
 
 Reward (paper Eq. 6): -A if any call in the interval had a status other than ``ok``; 0 (``reward_violated``)
 if the true vehicle's h exceeded 1 + tolerance or it left the track; else A exp(-max |e_lat| / sigma_lat).
@@ -79,6 +81,9 @@ class EnvSettings:
     assumption_scenario_share: float = 0.5
     # The agent also observes the online noise estimate (``estimator=innovation``; the assumption until it is ready).
     observe_estimate: bool = False
+    # The agent also chooses, each interval, whether the SNMPC assumes the assumption or the online estimate (the
+    # assumption until it is ready); it observes both (needs ``observe_estimate``).
+    choose_estimate: bool = False
     kappa_schedule: KappaSchedule = field(default_factory=KappaSchedule)
 
 
@@ -112,6 +117,11 @@ class AsnmpcEnv(gym.Env):
         self._assumed: np.ndarray | None = None  # the fixed sigma_w of the current draw, or None for the factor
         if settings.assumption_factor or len(self._fixed):
             self._wrap_assumption()
+        self._assumption = np.array(self.mpc.sigma_w)  # what the SNMPC is told to assume (sigma_w, m/s, m/s, rad/s)
+        self._estimated: np.ndarray | None = None  # the online estimate of sigma_w once it is ready
+        self._use_estimate = False
+        if codec.choose_estimate:
+            self._wrap_choice()
 
     def _wrap_assumption(self) -> None:
         """Make the loop's sigma hook (the accurate assumption) pass the true sigmas times ``_factor``, or with
@@ -133,13 +143,38 @@ class AsnmpcEnv(gym.Env):
 
         self.loop.sigma_listener = assume
 
+    def _wrap_choice(self) -> None:
+        """Route the loop's sigma hooks through the agent's choice: the assumption (the accurate one, as wrapped by
+        ``_wrap_assumption``, or the fixed ``controller.mpc.sigma_w``) and the estimate are kept, and the SNMPC
+        assumes the chosen one (the assumption while the estimate is not ready)."""
+        told, prior = self.loop.sigma_listener, self._assumption.copy()
+
+        def assume(sig: dict[str, float]) -> None:
+            if told is None:
+                self.mpc.set_params(sigma_w=prior)
+            else:
+                told(sig)
+            self._assumption = np.array(self.mpc.sigma_w)
+            self._apply_choice()
+
+        def estimated(sig: dict[str, float] | None) -> None:
+            self._estimated = None if sig is None else np.array([sig[k] for k in SIGMA_W_KEYS])
+            self._apply_choice()
+
+        self.loop.sigma_listener, self.loop.estimate_listener = assume, estimated
+
+    def _apply_choice(self) -> None:
+        use = self._use_estimate and self._estimated is not None
+        self.mpc.set_params(sigma_w=self._estimated if use else self._assumption)
+
     def layout(self) -> dict:
         """What a policy trained on this environment expects: observation fields and action space."""
         space = self.action_space
         nvec = [int(v) for v in np.atleast_1d(getattr(space, "nvec", [getattr(space, "n", 1)]))]
         return {
             "observation": [{"name": n, "scale": s} for n, s in self.fields],
-            "action": {"mode": self.codec.mode, "nvec": nvec, "kappa": self.codec.kappa, "n_u": self.codec.n_u},
+            "action": {"mode": self.codec.mode, "nvec": nvec, "kappa": self.codec.kappa, "n_u": self.codec.n_u,
+                       **({"choose_estimate": True} if self.codec.choose_estimate else {})},
             "n_p": self.mpc.s.N,
             "ref_stride": self.settings.ref_stride,
             "n_switch_steps": self.n_switch,
@@ -150,18 +185,23 @@ class AsnmpcEnv(gym.Env):
         c, s = np.cos(x[2]), np.sin(x[2])
         dx, dy = ref.x[self.ref_idx] - x[0], ref.y[self.ref_idx] - x[1]
         ego = np.column_stack([c * dx + s * dy, -s * dx + c * dy, ref.v[self.ref_idx]]).ravel()
-        head = [x[3], x[4], x[5], x[6], x[7], *self._last, *self.mpc.sigma_w, self.mpc.kappa, self.mpc.n_u / self.mpc.s.N]
+        head = [x[3], x[4], x[5], x[6], x[7], *self._last, *self._observed_assumption(), self.mpc.kappa, self.mpc.n_u / self.mpc.s.N]
         obs = np.concatenate([head, ego, self._estimate()]) / self._scale
         return np.clip(obs, -OBS_CLIP, OBS_CLIP).astype(np.float32)
 
+    def _observed_assumption(self) -> np.ndarray:
+        """The sigma_w the agent sees as the assumption: the SNMPC's own, or with ``choose_estimate`` the assumption
+        whichever it assumes."""
+        return self._assumption if self.codec.choose_estimate else self.mpc.sigma_w
+
     def _estimate(self) -> list[float]:
-        """The online estimate of sigma_w (``SIGMA_W_KEYS``) with ``observe_estimate``, the SNMPC's assumption
+        """The online estimate of sigma_w (``SIGMA_W_KEYS``) with ``observe_estimate``, the assumption
         until it is ready; else nothing."""
         if not self.settings.observe_estimate:
             return []
         est = self.loop.sigma_estimator
         if not est.ready:
-            return list(self.mpc.sigma_w)
+            return list(self._observed_assumption())
         sigma = est.sigma()
         return [sigma[k] for k in SIGMA_W_KEYS]
 
@@ -179,6 +219,7 @@ class AsnmpcEnv(gym.Env):
         if options and "start_s" in options:
             start = float(options["start_s"])
         self.mpc.set_params(kappa=self.codec.kappa, n_u=self.codec.n_u)
+        self._use_estimate = False
         self.loop.reseed(noise_seed)
         self.loop.reset(start)
         self._last = np.zeros(4)
@@ -197,6 +238,9 @@ class AsnmpcEnv(gym.Env):
         if self._on_scheduled_span():
             kappa = self.settings.kappa_schedule.kappa
         self.mpc.set_params(kappa=kappa, n_u=n_u)
+        if self.codec.choose_estimate:
+            self._use_estimate = self.codec.estimate_chosen(action)
+            self._apply_choice()
         k0 = self.loop.k
         self.loop.advance(self.n_switch)
         loop, k1 = self.loop, self.loop.k
@@ -218,5 +262,5 @@ class AsnmpcEnv(gym.Env):
         terminated = stop in ("lap", "off_track", "nan")
         truncated = not terminated and ((infeasible and self.settings.truncate_on_infeasible) or stop == "duration")
         info = {"kappa": kappa, "n_u": n_u, "max_abs_e_lat_m": max_e_lat, "infeasible": infeasible, "violated": violated,
-                "stop_reason": stop, "t": self.loop.k * self.loop.cfg.dt}
+                "stop_reason": stop, "t": self.loop.k * self.loop.cfg.dt, "estimate_chosen": self._use_estimate}
         return self._observation(), float(reward), terminated, truncated, info

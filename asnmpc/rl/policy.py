@@ -17,7 +17,8 @@ def write_layout(folder: Path, layout: dict) -> None:
 
 def check_layout(policy_file: Path, expected: dict, appended: bool = False) -> None:
     """A clear error when ``policy_file`` is missing or was trained on another observation/action layout.
-    With ``appended``, ``expected`` may add observation fields after the policy's (``widened_params``)."""
+    With ``appended``, ``expected`` may add observation fields after the policy's and the choice of the estimate
+    (``choose_estimate``) after its action (``widened_params``)."""
     policy_file = Path(policy_file)
     if not policy_file.is_file():
         raise UserError(f"policy file {policy_file}: not found")
@@ -30,6 +31,10 @@ def check_layout(policy_file: Path, expected: dict, appended: bool = False) -> N
         raise UserError(f"{layout_file}: not valid JSON ({e})") from None
     if appended and isinstance(got.get("observation"), list) and got["observation"] == expected["observation"][:len(got["observation"])]:
         got = {**got, "observation": expected["observation"]}
+    action = expected.get("action") or {}
+    if appended and action.get("choose_estimate") and got.get("action") == {**{k: v for k, v in action.items() if k != "choose_estimate"},
+                                                                          "nvec": action["nvec"][:-1]}:
+        got = {**got, "action": action}
     for key in ("action", "observation", "n_p", "ref_stride"):
         if got.get(key) != expected.get(key):
             if key == "observation":
@@ -50,10 +55,12 @@ def load_policy(policy_file: Path, expected_layout: dict, appended: bool = False
     return PPO.load(str(policy_file), device="cpu")
 
 
-def widened_params(model, n_extra: int) -> dict:
+def widened_params(model, n_extra: int, n_extra_logits: int = 0) -> dict:
     """The parameters of ``model``'s policy for an observation with ``n_extra`` (>= 0) more entries at its end: the
     layers that read the observation (SB3's MlpPolicy: the first layer of the policy and of the value network)
-    get zero weights for them, so that the policy acts and values as before whatever they hold."""
+    get zero weights for them, so that the policy acts and values as before whatever they hold. ``n_extra_logits``
+    (>= 0) more action logits at the end of the action head (a new last action dimension) get zero weights and
+    bias: its choices start equally likely, and the other dimensions' distributions stay as they were."""
     import torch
 
     params = model.policy.state_dict()
@@ -61,4 +68,7 @@ def widened_params(model, n_extra: int) -> dict:
         name = f"mlp_extractor.{net}.0.weight" if f"mlp_extractor.{net}.0.weight" in params else f"{head}.weight"  # no hidden layer: the head
         w = params[name]
         params[name] = torch.cat([w, w.new_zeros(w.shape[0], n_extra)], dim=1)
+    w, b = params["action_net.weight"], params["action_net.bias"]
+    params["action_net.weight"] = torch.cat([w, w.new_zeros(n_extra_logits, w.shape[1])], dim=0)
+    params["action_net.bias"] = torch.cat([b, b.new_zeros(n_extra_logits)])
     return params

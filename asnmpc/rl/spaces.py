@@ -22,26 +22,29 @@ class ActionCodec:
 
     both: MultiDiscrete([21, N_p]) -> kappa = 0.1 i, n_u = j + 1; kappa: Discrete(21) with n_u fixed;
     uph: Discrete(N_p) with kappa fixed; none: Discrete(1), both fixed (the static SNMPC). The fixed
-    values are ``kappa`` and ``n_u`` (nodes).
+    values are ``kappa`` and ``n_u`` (nodes). With ``choose_estimate`` a last dimension of 2 picks what the
+    SNMPC assumes for sigma_w: 0 the assumption, 1 the online estimate (``estimate_chosen``).
     """
 
     mode: str
     n_p: int
     kappa: float
     n_u: int
+    choose_estimate: bool = False
 
     def __post_init__(self) -> None:
         check_choice("adapt.mode", self.mode, MODES)
 
     @property
+    def nvec(self) -> list[int]:
+        """The size of each discrete dimension of the action."""
+        base = {"both": [KAPPA_STEPS, self.n_p], "kappa": [KAPPA_STEPS], "uph": [self.n_p], "none": [1]}[self.mode]
+        return base + [2] if self.choose_estimate else base
+
+    @property
     def space(self) -> gym.Space:
-        if self.mode == "both":
-            return gym.spaces.MultiDiscrete([KAPPA_STEPS, self.n_p])
-        if self.mode == "kappa":
-            return gym.spaces.Discrete(KAPPA_STEPS)
-        if self.mode == "uph":
-            return gym.spaces.Discrete(self.n_p)
-        return gym.spaces.Discrete(1)
+        nvec = self.nvec
+        return gym.spaces.Discrete(nvec[0]) if len(nvec) == 1 else gym.spaces.MultiDiscrete(nvec)
 
     def logit_offsets(self, size: float) -> np.ndarray:
         """Offsets for the policy's action logits (one block of logits per discrete dimension, concatenated,
@@ -51,7 +54,7 @@ class ActionCodec:
         i_n_u = min(max(self.n_u - 1, 0), self.n_p - 1)
         blocks = {"both": [(KAPPA_STEPS, i_kappa), (self.n_p, i_n_u)], "kappa": [(KAPPA_STEPS, i_kappa)], "uph": [(self.n_p, i_n_u)], "none": [(1, 0)]}
         out = []
-        for n, i in blocks[self.mode]:
+        for n, i in blocks[self.mode] + ([(2, 0)] if self.choose_estimate else []):  # the choice: the assumption first
             b = np.zeros(n)
             b[i] = size
             out.append(b)
@@ -66,6 +69,10 @@ class ActionCodec:
         if self.mode == "uph":
             return self.kappa, int(a[0]) + 1
         return self.kappa, self.n_u
+
+    def estimate_chosen(self, action) -> bool:
+        """Whether ``action`` makes the SNMPC assume the online estimate (``choose_estimate``; else never)."""
+        return self.choose_estimate and int(np.asarray(action).ravel()[-1]) == 1
 
 
 # The online noise estimate (``rl.observe_estimate``), appended after the reference so that a policy without it
