@@ -1,0 +1,14 @@
+- controller=snmpc
+- disturbance=paper
+- ppo.total_steps=100000
+- estimator=innovation
+- rl.observe_estimate=true
+- rl.choose_estimate=true
+- ppo.init_policy=both
+- rl.assumption_scenarios=[inaccurate,inaccurate-low,inaccurate-high]
+- rl.assumption_scenario_share=0.75
+- ppo.eval_scenarios=[inaccurate,inaccurate-low,inaccurate-high]
+- ppo.eval_episodes=6
+- ppo.eval_every=4096
+- ppo.checkpoint_every=2048
+- tag=choice
