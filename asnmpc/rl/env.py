@@ -169,11 +169,9 @@ class AsnmpcEnv(gym.Env):
 
     def layout(self) -> dict:
         """What a policy trained on this environment expects: observation fields and action space."""
-        space = self.action_space
-        nvec = [int(v) for v in np.atleast_1d(getattr(space, "nvec", [getattr(space, "n", 1)]))]
         return {
             "observation": [{"name": n, "scale": s} for n, s in self.fields],
-            "action": {"mode": self.codec.mode, "nvec": nvec, "kappa": self.codec.kappa, "n_u": self.codec.n_u,
+            "action": {"mode": self.codec.mode, "nvec": self.codec.nvec, "kappa": self.codec.kappa, "n_u": self.codec.n_u,
                        **({"choose_estimate": True} if self.codec.choose_estimate else {})},
             "n_p": self.mpc.s.N,
             "ref_stride": self.settings.ref_stride,

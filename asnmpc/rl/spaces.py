@@ -52,9 +52,10 @@ class ActionCodec:
         untrained agent then picks kappa and n_u near ``kappa`` and ``n_u`` most often (kappa on the 0.1 grid)."""
         i_kappa = min(max(int(round(self.kappa / 0.1)), 0), KAPPA_STEPS - 1)
         i_n_u = min(max(self.n_u - 1, 0), self.n_p - 1)
-        blocks = {"both": [(KAPPA_STEPS, i_kappa), (self.n_p, i_n_u)], "kappa": [(KAPPA_STEPS, i_kappa)], "uph": [(self.n_p, i_n_u)], "none": [(1, 0)]}
+        raised = {"both": [i_kappa, i_n_u], "kappa": [i_kappa], "uph": [i_n_u], "none": [0]}[self.mode]
+        raised += [0] if self.choose_estimate else []  # the choice: the assumption
         out = []
-        for n, i in blocks[self.mode] + ([(2, 0)] if self.choose_estimate else []):  # the choice: the assumption first
+        for n, i in zip(self.nvec, raised, strict=True):
             b = np.zeros(n)
             b[i] = size
             out.append(b)
