@@ -101,16 +101,18 @@ def tracks_import(
     file: Path = typer.Argument(..., help="TUM-CONTROL track_*.json or TUMFTM racetrack-database .csv"),
     name: str = typer.Option(..., "--name", help="Name to store the track under."),
     raceline: Optional[Path] = typer.Option(None, help="TUM-CONTROL reftraj_*.json with the race line and speed."),
-    overwrite: bool = typer.Option(False, help="Replace an imported track of the same name."),
+    overwrite: bool = typer.Option(False, help="Replace an imported track (or the --out file) of the same name."),
+    out: Optional[Path] = typer.Option(None, help="Write the project-format file here instead of the user track folder."),
+    description: Optional[str] = typer.Option(None, help="The file's description (default: the source files' names)."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
-    """Convert external track data into the project format in the user track folder."""
+    """Convert external track data into the project format in the user track folder (or --out)."""
     from asnmpc.experiments.build import planning_ggv, track_library
 
     cfg, _, _ = _compose({}, overrides)
     lib = track_library(cfg)
-    dest = lib.import_file(file, name, planning_ggv(cfg), raceline, overwrite)
-    f = lib.load(name, planning_ggv(cfg)).figures()
+    dest = lib.import_file(file, name, planning_ggv(cfg), raceline, overwrite, out, description)
+    f = lib.load(str(dest) if out is not None else name, planning_ggv(cfg)).figures()
     console.print(f"imported '{name}' to {dest}: {f['length_m']} m, v_max {f['v_max_mps']} m/s, lap {f['lap_time_s']} s")
 
 
@@ -381,8 +383,7 @@ def bench(
     rl_steps: int = typer.Option(160, help="Environment steps per row with --rl (40 swung by 0.9-1.2x between runs here)."),
     executor: str = typer.Option("local", help="With --rl: also time the workers on ray (Ray actors), beside the local ones."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address with --executor ray (default: start a local Ray)."),
-    quality: bool = typer.Option(False, "--quality", help="Instead: the SNMPC's tracking on the real TUM Monteblanco line against the targets."),
-    line_dir: Path = typer.Option(Path("../shared/tracks/tum-control"), help="Folder with the TUM-CONTROL files for --quality."),
+    quality: bool = typer.Option(False, "--quality", help="Instead: the SNMPC's tracking on the real Monteblanco line against the targets."),
     estimator: bool = typer.Option(False, "--estimator", help="Instead: how fast and well the online noise estimate follows the re-draws."),
     seeds: int = typer.Option(10, help="With --estimator: seeds (110 s runs) per loop preset."),
     workers: Optional[int] = typer.Option(None, help="With --estimator: local workers (default: the number of cores)."),
@@ -405,7 +406,7 @@ def bench(
     if calls < 1 or warmup < 0:
         raise UserError("--calls must be >= 1 and --warmup >= 0")
     if quality:
-        _bench_quality(line_dir, out, overrides or [])
+        _bench_quality(out, overrides or [])
         return
     if estimator:
         _bench_estimator(seeds, workers, out, overrides or [])
@@ -436,37 +437,30 @@ def bench(
     console.print(f"run folder: {rf.final}")
 
 
-def _bench_quality(line_dir: Path, out: Optional[Path], overrides: list[str]) -> None:
-    """``asnmpc bench --quality``: import the TUM line into the run folder, run both cases, print and write the table."""
+def _bench_quality(out: Optional[Path], overrides: list[str]) -> None:
+    """``asnmpc bench --quality``: both cases and the robustification on the real Monteblanco line; print and write the tables."""
     import json
     import sys as _sys
 
     from rich.progress import Progress
 
     from asnmpc.atomic import write_atomic, write_text_atomic
-    from asnmpc.experiments.bench import (QUALITY_CASES, QUALITY_OVERRIDES, ROBUST_KAPPAS, ROBUST_MAX_RATIO, ROBUST_SEEDS, TUM_LINE_FILES,
+    from asnmpc.experiments.bench import (QUALITY_CASES, QUALITY_OVERRIDES, ROBUST_KAPPAS, ROBUST_MAX_RATIO, ROBUST_SEEDS,
                                           robustification_verdict, run_quality, run_robustification)
-    from asnmpc.experiments.build import planning_ggv, runs_root
+    from asnmpc.experiments.build import runs_root
     from asnmpc.experiments.config import to_yaml
     from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
-    from asnmpc.track.library import TrackLibrary
 
-    files = [line_dir / f for f in TUM_LINE_FILES]
-    missing = [str(f) for f in files if not f.is_file()]
-    if missing:
-        raise UserError(f"--line-dir {line_dir}: expected the TUM-CONTROL files {', '.join(TUM_LINE_FILES)}; missing {', '.join(missing)}")
     base, node, ov = _compose({}, [*QUALITY_OVERRIDES, *overrides])
-    with run_folder(runs_root(base), "bench", "mb_real", "quality") as rf:
-        track_file = TrackLibrary(rf.path / "tracks").import_file(files[0], "mb_real", planning_ggv(base), files[1])
+    with run_folder(runs_root(base), "bench", base.track.name, "quality") as rf:
         cases = []
         for case in QUALITY_CASES:
-            cfg, _, _ = _compose({}, [*QUALITY_OVERRIDES, f"track.name={track_file}", f"disturbance={case[0]}", *overrides])
+            cfg, _, _ = _compose({}, [*QUALITY_OVERRIDES, f"disturbance={case[0]}", *overrides])
             cases.append((cfg, case))
         robust = []
         for kappa in ROBUST_KAPPAS:
             for seed in ROBUST_SEEDS:
-                cfg, _, _ = _compose({}, [*QUALITY_OVERRIDES, f"track.name={track_file}", "disturbance=quality", f"controller.mpc.kappa={kappa}",
-                                          f"seed={seed}", *overrides])
+                cfg, _, _ = _compose({}, [*QUALITY_OVERRIDES, "disturbance=quality", f"controller.mpc.kappa={kappa}", f"seed={seed}", *overrides])
                 robust.append((kappa, seed, cfg))
         write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": base.seed, "robustification_seeds": list(ROBUST_SEEDS)}, _sys.argv))
         with Progress(console=console, transient=True) as bar:

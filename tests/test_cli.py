@@ -27,6 +27,21 @@ def test_import_shared_and_use_by_name(shared_dir, tmp_path):
     assert r.returncode == 0 and png.stat().st_size > 10_000
 
 
+def test_import_to_a_file_writes_it_once(shared_dir, tmp_path):
+    """``--out`` writes the project-format file there (as the shipped monteblanco was made), not over an existing one."""
+    out = tmp_path / "mb.yaml"
+    args = ("tracks", "import", str(shared_dir / "track_monteblanco.json"), "--name", "mb", "--out", str(out), "--description", "a test")
+    r = run_cli(*args)
+    assert r.returncode == 0 and out.is_file(), r.stderr
+    assert "description: a test" in out.read_text()
+    r = run_cli("tracks", "show", str(out))
+    assert r.returncode == 0 and "2377" in r.stdout
+    before = out.read_bytes()
+    r = run_cli(*args)
+    assert r.returncode == 2 and r.stderr.strip() == f"error: --out {out}: exists already (use --overwrite)"
+    assert out.read_bytes() == before
+
+
 def test_simulate_writes_a_run_folder(tmp_path):
     r = run_cli("simulate", "--track", "modena", "sim.duration_s=4", f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
@@ -93,8 +108,8 @@ def test_run_folders_claimed_at_once_are_distinct(tmp_path):
     assert sorted(p.name for p in (tmp_path / "simulate").iterdir()) == sorted(f.name for f in folders)
 
 
-def test_bench_quality_imports_the_line_into_its_run_folder(shared_dir, tmp_path):
-    r = run_cli("bench", "--quality", "--line-dir", str(shared_dir), "sim.duration_s=1", f"paths.runs_dir={tmp_path}")
+def test_bench_quality_runs_on_the_shipped_real_line(tmp_path):
+    r = run_cli("bench", "--quality", "sim.duration_s=1", f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
     (folder,) = (tmp_path / "bench").iterdir()
     table = pd.read_csv(folder / "quality.csv")
@@ -106,20 +121,14 @@ def test_bench_quality_imports_the_line_into_its_run_folder(shared_dir, tmp_path
     verdict = json.loads((folder / "robustification.json").read_text())
     m = robust.groupby("kappa").max_abs_e_lat_m.mean()
     assert verdict["max_ratio"] == pytest.approx(m[0.42] / m[0.03])
-    assert (folder / "tracks" / "mb_real.yaml").is_file() and (folder / "config.yaml").is_file()
-
-
-def test_bench_quality_without_the_line_files_is_one_error_line(tmp_path):
-    r = run_cli("bench", "--quality", "--line-dir", str(tmp_path / "nowhere"), f"paths.runs_dir={tmp_path}")
-    assert r.returncode == 2 and "track_monteblanco.json" in r.stderr and "Traceback" not in r.stderr
-    assert not (tmp_path / "bench").exists()
+    assert "monteblanco" in folder.name and (folder / "config.yaml").is_file()
 
 
 @pytest.mark.slow
-def test_bench_quality_meets_the_authors_loop_targets(shared_dir, tmp_path):
+def test_bench_quality_meets_the_authors_loop_targets(tmp_path):
     """The whole check on the real Monteblanco line (about 1 min): the paper's W under sim=paper tracks
     within the authors' figures, and kappa 0.42 costs at most 10 % against 0.03 with fewer steps h > 1."""
-    r = run_cli("bench", "--quality", "--line-dir", str(shared_dir), f"paths.runs_dir={tmp_path}")
+    r = run_cli("bench", "--quality", f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
     (folder,) = (tmp_path / "bench").iterdir()
     table = pd.read_csv(folder / "quality.csv").set_index("disturbance")

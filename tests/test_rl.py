@@ -281,8 +281,9 @@ def test_evaluation_scores_the_same_seeds_every_time(tmp_path):
     from asnmpc.experiments.env_factory import evaluation_config
     from asnmpc.rl.selection import SelectionScore, SeededEval
 
-    # A tolerance below zero counts intervals with h > 0.8 as violated: some are, some are not.
-    cfg, _ = compose_config(rl_overrides([*SHORT, "sim.duration_s=6", "sim.h_tolerance=-0.2"]))
+    # A tolerance below zero counts intervals with h > 0.8 as violated: on the synthetic layout, whose first corner
+    # comes within the 6 s (the real line starts on its straight), some are, some are not.
+    cfg, _ = compose_config(rl_overrides([*SHORT, "sim.duration_s=6", "sim.h_tolerance=-0.2", "track=monteblanco-synth"]))
     model = PPO("MlpPolicy", build_env(cfg), seed=0, device="cpu", n_steps=8, batch_size=8)
     model.set_logger(configure(str(tmp_path / "logs"), ["csv"]))
     weights = SelectionScore(early_stop_m=10.0, violated_interval_m=0.05, infeasible_interval_m=0.3)
@@ -710,7 +711,7 @@ def test_selection_episodes_take_the_scenarios_in_turn():
                                                     (845.0, (800.0, 840.0), False), (300.0, (800.0, 840.0), False),
                                                     (-3.0, (0.0, 20.0), True)])
 def test_a_kappa_schedule_sets_kappa_where_the_interval_reaches_its_span(start_s, span, reached):
-    env = _env("disturbance=none", "kappa_schedule=monteblanco-exits", f"rl.kappa_schedule.spans=[[{span[0]},{span[1]}]]")
+    env = _env("disturbance=none", "track=monteblanco-synth", "kappa_schedule=monteblanco-synth-exits", f"rl.kappa_schedule.spans=[[{span[0]},{span[1]}]]")
     lap = env.track.length
     env.reset(seed=0, options={"start_s": start_s % lap})
     _, _, _, _, info = env.step(np.array([4, 7]))

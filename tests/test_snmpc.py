@@ -46,7 +46,7 @@ def corner():
 
     vp = VehicleParams()
     track = TrackLibrary(cache_home() / "no-user-tracks").load("monteblanco", Ggv(vp.ggv))
-    x0 = initial_state(track, 1050.0, vp)
+    x0 = initial_state(track, 1500.0, vp)  # R 48 m at 16.4 m/s
     ref = Planner(track, 39, 0.08).window(*x0[:3])
     U = np.tile([[0.3], [0.02]], (1, 38))
     return x0, ref, U

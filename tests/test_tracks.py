@@ -10,7 +10,8 @@ from asnmpc.track.library import TrackLibrary
 from asnmpc.track.speed_profile import speed_profile
 from asnmpc.track.store import make_track
 
-BUILTIN = ("monteblanco", "modena", "lvms", "circle", "oval")
+BUILTIN = ("monteblanco", "monteblanco-synth", "modena", "lvms", "circle", "oval")
+LAYOUTS = BUILTIN[1:]  # the project's own layouts, whose speed is computed (monteblanco's is the race line's)
 
 
 @pytest.fixture
@@ -33,7 +34,7 @@ def test_circle_speed_is_lateral_limit_or_top_speed(lib, ggv):
     assert np.allclose(t.kappa, 0.01, rtol=1e-3)
 
 
-@pytest.mark.parametrize("name", BUILTIN)
+@pytest.mark.parametrize("name", LAYOUTS)
 def test_speed_profile_respects_ggv_and_closes(lib, ggv, name):
     t = lib.load(name, ggv)
     a_lat = t.v_ref**2 * t.kappa
@@ -66,13 +67,26 @@ def test_a_kept_speed_profile_is_the_one_computed_afresh(lib, ggv):
 
 
 def test_modelled_tracks_have_their_features(lib, ggv):
-    mb, mo, lv = (lib.load(n, ggv) for n in ("monteblanco", "modena", "lvms"))
+    mb, mo, lv = (lib.load(n, ggv) for n in ("monteblanco-synth", "modena", "lvms"))
     assert mb.v_max == pytest.approx(37.5) and mo.v_max == pytest.approx(37.5)
     assert lv.v_max == pytest.approx(28.0)
     assert 1.0 / np.abs(mb.kappa).max() == pytest.approx(15.4, abs=1.0)  # hairpin arc 15.41 m
     assert 1.0 / np.abs(lv.kappa).max() == pytest.approx(21.6, abs=1.0)  # arcs 21.62 m
     w = mb.w_left + mb.w_right
     assert w.min() >= 9.0 - 1e-6 and w.max() <= 15.0 + 1e-6
+
+
+def test_builtin_monteblanco_is_the_tum_line_converted(lib, ggv, shared_dir):
+    """The shipped ``monteblanco`` equals the importer's conversion of the TUM-CONTROL files (to its 0.1 mm rounding)."""
+    from asnmpc.track.importers import import_tum_control
+
+    ref = import_tum_control(shared_dir / "track_monteblanco.json", shared_dir / "reftraj_monteblanco_edgar.json")
+    t = lib.load("monteblanco", ggv)
+    for key, got in (("x", t.x), ("y", t.y), ("w_left", t.w_left), ("w_right", t.w_right), ("v", t.v_ref)):
+        np.testing.assert_allclose(got, ref[key], rtol=0, atol=6e-5, err_msg=key)
+    assert t.length == pytest.approx(2377.0, rel=0.01) and t.v_max == pytest.approx(37.5)
+    notice = (lib.builtin_dir / "NOTICE.md").read_text()
+    assert "TUM-CONTROL" in notice and "LGPL-3.0" in notice and "monteblanco.yaml" in notice
 
 
 def test_import_shared_monteblanco(lib, ggv, shared_dir):

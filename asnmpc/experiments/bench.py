@@ -112,13 +112,12 @@ def run_rl_bench(cfg: AppConfig, steps: int, executor: str = "local", address: s
 # Closed-loop quality on a real race line (issue: SNMPC, "Closed-loop quality"; issue: the authors' closed
 # loop): the SNMPC at kappa 0.42 and n_u 25 assuming sigma_w = [0.8, 0.35, 0.035], without noise and under
 # the fixed ``quality`` noise.
-QUALITY_OVERRIDES = ["controller=snmpc", "controller.sigma_assumption=fixed", "controller.mpc.sigma_w=[0.8,0.35,0.035]",
+QUALITY_OVERRIDES = ["track=monteblanco", "controller=snmpc", "controller.sigma_assumption=fixed", "controller.mpc.sigma_w=[0.8,0.35,0.035]",
                      "controller.mpc.kappa=0.42", "controller.mpc.n_u=25"]
 # (disturbance preset, target max |e_lat| m, target RMS m, the authors' max and RMS m)
 QUALITY_CASES = (("none", 0.8, 0.2, 0.76, 0.19), ("quality", 0.8, 0.25, 0.72, 0.22))
 QUALITY_COLUMNS = ["disturbance", "max_abs_e_lat_m", "rms_e_lat_m", "target_max_m", "target_rms_m", "authors_max_m", "authors_rms_m",
                    "failed_calls", "steps_h_above_1", "met", "lap_time_s", "wall_s"]
-TUM_LINE_FILES = ("track_monteblanco.json", "reftraj_monteblanco_edgar.json")
 # Robustification under the ``quality`` noise: kappa 0.42 against 0.03 on the same seeds (common noise).
 # The authors' SNMPC, run on this line: max |e_lat| 0.70 against 0.73 m, 17.5 against 27 of 5,500 steps
 # with the true h above 1 (mean of seeds 1 and 2). Target: kappa 0.42 costs at most 10 % of max |e_lat|

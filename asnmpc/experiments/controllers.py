@@ -23,6 +23,6 @@ CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
 }
 STATIC_PATTERN = "ssnmpc-k<kappa>-n<n_u>"  # a static SNMPC with its own kappa and n_u (``jobs.parse_static``)
 # An SNMPC controller with kappa placed by hand on stretches of the track (conf/kappa_schedule), e.g.
-# asnmpc+monteblanco-exits or asnmpc+monteblanco-exits@0.8 (``jobs.split_scheduled``)
+# asnmpc+monteblanco-synth-exits or asnmpc+monteblanco-synth-exits@0.8 (``jobs.split_scheduled``)
 SCHEDULED_PATTERN = "<controller>+<kappa schedule>[@<kappa>]"
 ABLATION_DEFAULTS = ["ssnmpc", "asnmpc", "asnmpc-kappa", "asnmpc-uph", "ssnmpc-est", "asnmpc-est", "asnmpc-robust", "asnmpc-tracks"]

@@ -64,8 +64,7 @@ class TrackLibrary:
 
     def _destination(self, name: str, overwrite: bool) -> Path:
         """The user-folder file for a new track ``name``: a valid name, no built-in's, free unless ``overwrite``."""
-        if not name or not name.replace("_", "").replace("-", "").isalnum():
-            raise UserError(f"track name '{name}': use letters, digits, '-' and '_' only")
+        _check_name(name)
         if (self.builtin_dir / f"{name}{SUFFIX}").exists():
             raise UserError(f"track name '{name}' is a built-in track; choose another --name")
         dest = self.user_dir / f"{name}{SUFFIX}"
@@ -73,9 +72,14 @@ class TrackLibrary:
             raise UserError(f"track '{name}' exists already at {dest} (use --overwrite)")
         return dest
 
-    def import_file(self, src: Path, name: str, ggv: Ggv, raceline: Path | None = None, overwrite: bool = False) -> Path:
-        """Convert an external file into the project format under ``user_dir/NAME.yaml``; nothing is written on error."""
-        self._destination(name, True)
+    def import_file(self, src: Path, name: str, ggv: Ggv, raceline: Path | None = None, overwrite: bool = False,
+                    out: Path | None = None, description: str | None = None) -> Path:
+        """Convert an external file into the project format under ``user_dir/NAME.yaml`` (or ``out``); nothing is
+        written on error."""
+        if out is None:
+            self._destination(name, True)
+        else:
+            _check_name(name)
         src = Path(src)
         if src.suffix == ".csv":
             if raceline is not None:
@@ -85,8 +89,17 @@ class TrackLibrary:
             arrays = import_tum_control(src, raceline)
         else:
             raise UserError(f"{src}: unknown track format '{src.suffix}' (expected .json TUM-CONTROL or .csv TUMFTM)")
-        dest = self._destination(name, overwrite)
+        dest = self._destination(name, overwrite) if out is None else Path(out)
+        if out is not None and dest.exists() and not overwrite:
+            raise UserError(f"--out {dest}: exists already (use --overwrite)")
         make_track(name, arrays, ggv, None)  # validate before writing
-        desc = f"Imported from {src.name}" + (f" with race line {raceline.name}" if raceline else "")
-        save_points_track(dest, name, arrays, desc)
+        if description is None:
+            description = f"Imported from {src.name}" + (f" with race line {raceline.name}" if raceline else "")
+        save_points_track(dest, name, arrays, description)
         return dest
+
+
+def _check_name(name: str) -> None:
+    """A track name is letters, digits, '-' and '_'."""
+    if not name or not name.replace("_", "").replace("-", "").isalnum():
+        raise UserError(f"track name '{name}': use letters, digits, '-' and '_' only")
