@@ -393,6 +393,32 @@ def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
     assert record["first evaluation"] == "mean return 10.000" and "(mean return 12.000)" in plateau_verdict(tmp_path, p, 0.1)
 
 
+def test_the_mean_training_rate_counts_each_start_after_its_first_rollout(tmp_path):
+    """Two starts in one file (the elapsed time falls) and one in an older file, each at its own known rate:
+    the mean is their steps over their seconds, each start's first rollout (its set-up) left out."""
+    from asnmpc.experiments.agents import training_status
+    from asnmpc.rl.records import steps_per_hour
+
+    def start(first_step, setup_s, rollouts, rollout_steps, s_per_rollout):
+        steps = first_step + rollout_steps * np.arange(1, rollouts + 1)
+        return pd.DataFrame({"time/total_timesteps": steps, "time/time_elapsed": setup_s + s_per_rollout * np.arange(1, rollouts + 1),
+                             "time/fps": 0})
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    start(0, 50.0, 5, 1024, 100.0).to_csv(logs / "progress.before-5120.csv", index=False)
+    pd.concat([start(5120, 90.0, 4, 1024, 50.0), start(9216, 10.0, 3, 1024, 25.0)]).to_csv(logs / "progress.csv", index=False)
+    expected = (4 * 1024 + 3 * 1024 + 2 * 1024) / (4 * 100.0 + 3 * 50.0 + 2 * 25.0) * 3600.0
+    files = sorted(logs.glob("progress*.csv"))
+    assert steps_per_hour(files) == pytest.approx(expected)
+    assert steps_per_hour([logs / "progress.before-5120.csv"]) == pytest.approx(1024 / 100.0 * 3600.0)
+    start(0, 5.0, 1, 1024, 10.0).to_csv(tmp_path / "one.csv", index=False)
+    assert steps_per_hour([tmp_path / "one.csv"]) is None  # one rollout: no rate without its set-up
+    pd.DataFrame([[0, 0.0, 1.5, 0, 0.0, 0.0, 1.5]], columns=["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops",
+                                                          "violated_intervals", "infeasible_intervals", "score"]).to_csv(tmp_path / "eval.csv", index=False)
+    assert training_status(tmp_path)[1]["mean steps/h"] == round(expected)
+
+
 def test_rewinding_the_logs_to_a_checkpoint_keeps_their_rows_up_to_it_and_their_line_endings(tmp_path):
     """A resume drops what was logged after its checkpoint; the rows it keeps are byte for byte those written."""
     from asnmpc.rl.checkpoint import rewind_logs

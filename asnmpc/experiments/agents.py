@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.rl.policy import LAYOUT
-from asnmpc.rl.records import MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau
+from asnmpc.rl.records import MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau, steps_per_hour
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present.
@@ -113,6 +113,8 @@ def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: fl
         "best mean max abs e_lat (m)": float(best.mean_max_abs_e_lat_m),
         "best early stops": int(best.early_stops),
     }
+    rate = steps_per_hour(sorted(folder.glob("progress*.csv")) + sorted((folder / "logs").glob("progress*.csv")))
+    record["mean steps/h"] = "unknown" if rate is None else round(rate)
     monitor = folder / "monitor.monitor.csv"
     if monitor.is_file():
         episodes = pd.read_csv(monitor, skiprows=MONITOR_HEADER_LINES - 1)

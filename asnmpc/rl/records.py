@@ -65,3 +65,18 @@ def append_eval_row(path: Path, row: list) -> None:
         if new:
             w.writerow(EVAL_COLUMNS)
         w.writerow(row)
+
+
+def steps_per_hour(progress_files: list[Path]) -> float | None:
+    """A training's mean environment steps per hour from SB3's ``progress*.csv`` logs (one row per rollout):
+    the steps over the wall time between each start's first and last rollout (a start: a file, or a row whose
+    ``time/time_elapsed`` falls), so each start's set-up is left out and its evaluations and checkpoints are in.
+    None when no start logged two rollouts."""
+    steps = seconds = 0.0
+    for path in progress_files:
+        rows = pd.read_csv(path, usecols=["time/total_timesteps", "time/time_elapsed"]).dropna()
+        start = (rows["time/time_elapsed"].diff() < 0).cumsum()
+        for _, seg in rows.groupby(start):
+            steps += float(seg["time/total_timesteps"].iloc[-1] - seg["time/total_timesteps"].iloc[0])
+            seconds += float(seg["time/time_elapsed"].iloc[-1] - seg["time/time_elapsed"].iloc[0])
+    return steps / seconds * 3600.0 if seconds > 0 else None
