@@ -384,6 +384,9 @@ def bench(
     executor: str = typer.Option("local", help="With --rl: also time the workers on ray (Ray actors), beside the local ones."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address with --executor ray (default: start a local Ray)."),
     quality: bool = typer.Option(False, "--quality", help="Instead: the SNMPC's tracking on the real Monteblanco line against the targets."),
+    train: bool = typer.Option(False, "--train", help="Instead: where a short training's time goes, by part (s per 1,000 steps), and its steps/h."),
+    rollouts: int = typer.Option(4, help="With --train: PPO rollouts (ppo.n_steps x --n-envs steps each)."),
+    n_envs: int = typer.Option(2, "--n-envs", help="With --train: environment workers."),
     estimator: bool = typer.Option(False, "--estimator", help="Instead: how fast and well the online noise estimate follows the re-draws."),
     seeds: int = typer.Option(10, help="With --estimator: seeds (110 s runs) per loop preset."),
     workers: Optional[int] = typer.Option(None, help="With --estimator: local workers (default: the number of cores)."),
@@ -407,6 +410,9 @@ def bench(
         raise UserError("--calls must be >= 1 and --warmup >= 0")
     if quality:
         _bench_quality(out, overrides or [])
+        return
+    if train:
+        _bench_train(rollouts, n_envs, out, overrides or [])
         return
     if estimator:
         _bench_estimator(seeds, workers, out, overrides or [])
@@ -434,6 +440,31 @@ def bench(
     if (wheel_platform("daqp") or "").startswith("manylinux"):
         console.print("note: DAQP is the registry's generic x86-64 wheel; built for this CPU its QPs took 0.6 of the time here "
                       "(README, 'Solver speed')")
+    console.print(f"run folder: {rf.final}")
+
+
+def _bench_train(rollouts: int, n_envs: int, out: Optional[Path], overrides: list[str]) -> None:
+    """``asnmpc bench --train``: a short training in the run folder, its time by part; print and write the table."""
+    import sys as _sys
+
+    from asnmpc.atomic import write_atomic
+    from asnmpc.experiments.bench import train_breakdown
+    from asnmpc.experiments.build import runs_root
+    from asnmpc.experiments.config import to_yaml
+    from asnmpc.experiments.env_factory import rl_overrides
+    from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
+
+    if rollouts < 1 or n_envs < 1:
+        raise UserError(f"--rollouts and --n-envs: expected >= 1, got {rollouts} and {n_envs}")
+    cfg, node, ov = _compose({}, rl_overrides(overrides))
+    with run_folder(runs_root(cfg), "bench", cfg.track.name, "train") as rf:
+        write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": cfg.seed, "rollouts": rollouts, "n_envs": n_envs}, _sys.argv))
+        with console.status(f"training {rollouts} rollouts of {cfg.ppo.n_steps} x {n_envs} steps"):
+            table, rate = train_breakdown(cfg, node, rollouts, n_envs, rf.path)
+        write_atomic(rf.path / "bench_train.csv", lambda p: table.to_csv(p, index=False))
+        if out is not None:
+            write_atomic(out, lambda p: table.to_csv(p, index=False))
+    console.print(_table(f"where the training's time goes: {rate:,.0f} steps/h", table.to_dict("records")))
     console.print(f"run folder: {rf.final}")
 
 

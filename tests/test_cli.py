@@ -124,6 +124,28 @@ def test_bench_quality_runs_on_the_shipped_real_line(tmp_path):
     assert "monteblanco" in folder.name and (folder / "config.yaml").is_file()
 
 
+def test_bench_train_times_every_part_and_they_add_up_to_the_wall_time(tmp_path):
+    """A tiny training (2 rollouts of 16 x 2 steps, a selection at the start and after 32 steps): every part is
+    timed, the parts add up to the measured wall time within 5 %, and the steps/h is the steps over it."""
+    from asnmpc.rl.profile import PARTS
+
+    tiny = ["ppo.n_steps=16", "ppo.batch_size=16", "ppo.eval_every=32", "ppo.eval_episodes=2", "rl.time_limit_s=12", "controller.mpc.N=12",
+            "controller.mpc.n_u=8", "sim.duration_s=10"]
+    r = run_cli("bench", "--train", "--rollouts", "2", "--n-envs", "2", *tiny, f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "bench").iterdir()
+    table = pd.read_csv(folder / "bench_train.csv")
+    assert list(table.columns) == ["part", "seconds", "s_per_1000_steps", "share"]
+    parts = table.set_index("part").loc[list(PARTS)]
+    assert (parts.seconds >= 0).all() and (parts.loc[["env_step", "ppo_update", "selection", "checkpoints", "start_up"], "seconds"] > 0).all()
+    wall = table.iloc[-1]
+    assert wall.part.startswith("wall (64 steps, ")
+    assert parts.seconds.sum() == pytest.approx(wall.seconds, rel=0.05)
+    assert parts.s_per_1000_steps.to_numpy() == pytest.approx(parts.seconds.to_numpy() * 1000 / 64)
+    assert f"{64 / wall.seconds * 3600:,.0f} steps/h" in wall.part
+    assert (folder / "config.yaml").is_file() and (folder / "train").is_dir()
+
+
 @pytest.mark.slow
 def test_bench_quality_meets_the_authors_loop_targets(tmp_path):
     """The whole check on the real Monteblanco line (about 1 min): the paper's W under sim=paper tracks

@@ -140,6 +140,24 @@ def test_uph_zero_gives_the_nmpc_even_with_noise(rti_s, rti_n, corner):
     assert np.allclose(rs.U, rn.U, atol=1e-9)
 
 
+def test_the_fixed_step_is_the_full_step_of_the_same_qp(rti_s, settings, corner):
+    """``globalization=fixed-step`` takes the whole QP step where the line search shortens it to alpha: from the
+    same plan, its step is the line search's divided by alpha (plans far from the solution make it backtrack)."""
+    from asnmpc.vehicle.params import VehicleParams
+
+    fixed = StructuredRti(VehicleParams(), dataclasses.replace(settings, globalization="fixed-step"), cache_home() / "solvers", stochastic=True)
+    x0, ref, U = corner
+    alphas = []
+    for speed, scale in ((1.0, 1.0), (0.5, 0.0), (0.5, 1.0), (0.5, 3.0)):  # at the corner's speed, and at half of it
+        x, plan = x0 * np.where(np.arange(x0.size) == 3, speed, 1.0), U * scale
+        ls = rti_s.step(x, *_refs(ref), plan, 0.42, 25, SIGMA)
+        fx = fixed.step(x, *_refs(ref), plan, 0.42, 25, SIGMA)
+        assert fx.alpha == 1.0 and fx.status in ("ok", "infeasible")
+        np.testing.assert_allclose(fx.U - plan, (ls.U - plan) / ls.alpha, rtol=0, atol=1e-7)
+        alphas.append(ls.alpha)
+    assert min(alphas) < 1.0 and max(alphas) == 1.0, alphas
+
+
 @pytest.mark.parametrize("n_u", [5, 25, 38])
 def test_uph_semantics(rti_s, corner, vehicle, n_u):
     """Samples and PCE below n_u, the expectation continued nominally from E[x_{n_u}] after it; the

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from asnmpc.errors import check_choice
+
+GLOBALIZATIONS = ("line-search", "fixed-step")
+
 
 @dataclass
 class MpcSettings:
@@ -39,7 +43,10 @@ class MpcSettings:
     sideslip_max_rad: float = 0.6  # a sample beyond this sideslip inside the UPH has diverged
     v_lon_min_mps: float = 1.0
     heading_curvature: bool = True  # add the convex second-order heading term to the GN Hessian
-    line_search_steps: int = 3  # at most this many halvings of the step (alpha >= 1/8)
+    # line-search: backtrack on the merit function, at most line_search_steps halvings (alpha >= 1/8);
+    # fixed-step: always the full Gauss-Newton step (the authors' acados SQP-RTI, globalization FIXED_STEP).
+    globalization: str = "line-search"
+    line_search_steps: int = 3
     qp_iter_limit: int = 500
     qp_time_limit_s: float = 0.02
     dt_call: float = 0.02  # s between calls: the warm start shifts the plan by this much
@@ -50,3 +57,6 @@ class MpcSettings:
     # their time without); the cache keys the library by the CPU's model and flags, so another CPU builds its own.
     cflags: list[str] = field(default_factory=lambda: ["-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math",
                                                        "-fassociative-math", "-fno-signed-zeros", "-freciprocal-math"])
+
+    def __post_init__(self) -> None:
+        check_choice("controller.mpc.globalization", self.globalization, GLOBALIZATIONS)

@@ -182,3 +182,22 @@ def robustification_verdict(table: pd.DataFrame) -> dict:
     fewer = bool(m.loc[hi, "steps_h_above_1"] < m.loc[lo, "steps_h_above_1"])
     return {"kappa_low": lo, "kappa_high": hi, "max_ratio": ratio, "steps_h_above_1_low": float(m.loc[lo, "steps_h_above_1"]),
             "steps_h_above_1_high": float(m.loc[hi, "steps_h_above_1"]), "met": bool(ratio <= ROBUST_MAX_RATIO and fewer)}
+
+
+# Where a training's hour goes (``bench --train``): a short training of whole rollouts, timed by part.
+TRAIN_COLUMNS = ["part", "seconds", "s_per_1000_steps", "share"]
+
+
+def train_breakdown(cfg: AppConfig, node, rollouts: int, n_envs: int, folder) -> tuple[pd.DataFrame, float]:
+    """Train ``rollouts`` rollouts of ``ppo.n_steps`` x ``n_envs`` steps in ``folder`` (from scratch, with the
+    config's selection and checkpoints) and return the time of each part (``rl.profile.PARTS``) with the
+    steps/h of the whole."""
+    from asnmpc.experiments.train import run_training
+    from asnmpc.rl.profile import TrainProfile
+
+    steps = rollouts * cfg.ppo.n_steps * n_envs
+    cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, total_steps=steps),
+                              paths=dataclasses.replace(cfg.paths, runs_dir=str(folder)))
+    profile = TrainProfile()
+    run_training(cfg, node, [], n_envs, show=False, say=lambda _: None, profile=profile)
+    return pd.DataFrame(profile.table(), columns=TRAIN_COLUMNS), profile.steps_per_hour

@@ -20,6 +20,7 @@ from asnmpc.experiments.scenarios import with_scenario
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.rl.policy import load_policy, widened_params, write_layout
 from asnmpc.rl.ppo import check_train_executor, train
+from asnmpc.rl.profile import TrainProfile
 from asnmpc.rl.selection import EVALUATED_DIR, SCORES, SelectionScore
 
 EVAL_SEED = 12345
@@ -90,13 +91,14 @@ def whole_rollouts(total_steps: int, n_steps: int, n_envs: int) -> int:
 
 
 def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None, resume: Path | None = None, show: bool = True,
-                 total_steps: int | None = None, say=print, executor: str = "local", address: str | None = None) -> Path:
+                 total_steps: int | None = None, say=print, executor: str = "local", address: str | None = None,
+                 profile: TrainProfile | None = None) -> Path:
     """Train in a new folder, or continue the one given by ``resume`` with its own config.
 
     ``total_steps`` raises the target of a resumed training (a training continued over sessions). The
     target is rounded up to whole rollouts, and ``say`` is told when it is. ``executor`` (local, ray) and
     ``address`` say where the environment workers run; a worker that dies stops the training with a
-    ``WorkerLost`` that names the checkpoint to resume from.
+    ``WorkerLost`` that names the checkpoint to resume from. ``profile`` is told where the time goes (``bench --train``).
     """
     check_train_executor(executor)
     if resume is not None:
@@ -153,7 +155,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               eval_envs, EVAL_SEED, resume=resume is not None, show=show,
               init_logits=init, init_params=init_params, score=score, say=say,
-              executor=executor, address=address, keep_evaluated=p.keep_evaluated,
+              executor=executor, address=address, keep_evaluated=p.keep_evaluated, profile=profile,
               **dict(zip(("best_name", "final_name"), policy_files(folder))))
     except WorkerLost as e:
         raise WorkerLost(f"{e}; the training stopped: {_continue_hint(folder)}") from None

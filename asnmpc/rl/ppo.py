@@ -9,8 +9,11 @@ and the progress bar.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import os
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -23,6 +26,7 @@ from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
 from asnmpc.errors import UserError
+from asnmpc.rl.profile import RolloutClock, TimedCallback, TimedEnv, TimedVecEnv, TrainProfile
 from asnmpc.rl.checkpoint import AtomicCheckpoint, FreshEpisodes, read_resume_state, rewind_logs, save_model_atomic, set_rng_state
 from asnmpc.rl.selection import SeededEval, SelectionScore
 from asnmpc.signals import StopRequest, deferred_stop, leave_signals_to_parent
@@ -36,7 +40,8 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
           checkpoint_every: int, eval_every: int, make_eval_envs: list[EnvFactory] | None = None, eval_seed: int = 12345,
           resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
           score: SelectionScore = SelectionScore(), say: Callable[[str], None] = print, best_name: str = "best.zip",
-          final_name: str = "policy.zip", executor: str = "local", address: str | None = None, keep_evaluated: bool = False) -> PPO:
+          final_name: str = "policy.zip", executor: str = "local", address: str | None = None, keep_evaluated: bool = False,
+          profile: TrainProfile | None = None) -> PPO:
     """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
     evaluation's policy as ``best_name``.
 
@@ -49,16 +54,24 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     (``FreshEpisodes``), so a resumed training is the uninterrupted one: the same policy, bit for bit, when
     no QP hit its time limit (``controller.mpc.qp_time_limit_s``, the one input that depends on the machine's speed).
     ``executor`` and ``address`` say where the workers run (``vector_env``); the training is the same on each.
+    ``profile`` (``asnmpc bench --train``) is told where the wall time goes (``rl/profile.py``).
     """
+    t_entry = time.perf_counter()
     folder = Path(folder)
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
-    with deferred_stop() as stop:  # a signal stops the training between two steps (asnmpc.signals)
-        vec = vector_env([worker(make_env) for _ in range(n_envs)], executor, address)
+    timed = (lambda part, cb: TimedCallback(cb, part, profile)) if profile is not None else (lambda part, cb: cb)
+    # Whatever ends the training, an error or a signal, the workers started here are stopped before it returns.
+    with deferred_stop() as stop, contextlib.ExitStack() as workers:  # a signal stops it between two steps (asnmpc.signals)
         last = folder / "checkpoints" / "last.zip"
         resuming = resume and last.is_file()
-        state = read_resume_state(last) if resuming else None
+        state = read_resume_state(last) if resuming else None  # a damaged checkpoint fails before any worker starts
         if resuming and state is None:
             say(f"{last}: a checkpoint without its random state (an older asnmpc): training continues, not as it would have uninterrupted")
+        make = functools.partial(_timed_env, make_env) if profile is not None else make_env
+        vec = vector_env([worker(make) for _ in range(n_envs)], executor, address)
+        workers.callback(lambda: vec.close())  # the outermost wrapper at the end, which closes the ones inside
+        if profile is not None:
+            vec = TimedVecEnv(vec, profile)
         if state is not None:
             rewind_logs(folder, state)
         monitor = folder / "monitor.monitor.csv"
@@ -87,33 +100,46 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
                     model.policy.action_net.bias += torch.as_tensor(init_logits, dtype=model.policy.action_net.bias.dtype)
         model.set_logger(configure(str(folder / "logs"), ["csv", "tensorboard"]))
         checkpoint = AtomicCheckpoint(folder, max(checkpoint_every, 1), monitor)
-        callbacks = [FreshEpisodes(seed), checkpoint, StopWhenAsked(stop)]
-        eval_vec = None
+        callbacks = [FreshEpisodes(seed), timed("checkpoints", checkpoint), StopWhenAsked(stop)]  # resets: TimedVecEnv
+        if profile is not None:
+            callbacks.insert(0, RolloutClock(profile))
+            model.logger.dump = profile.timed("logs", model.logger.dump)  # the logger is not saved with the model
         if eval_every > 0 and make_eval_envs:
             # Its workers run only between rollouts, so on Ray they reserve no CPU of the training's.
             eval_episodes = len(make_eval_envs)
             evaluators = vector_env([worker(f) for f in make_eval_envs], executor, address, num_cpus=0.0)
+            workers.callback(evaluators.close)
             eval_vec = VecMonitor(evaluators)  # wrapped like the training env (SB3's EvalCallback warns on a mismatch); logs to no file
-            callbacks.append(SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, score, best_name,
-                                        between_steps=stop.check, keep_evaluated=keep_evaluated))
-        bar = ClosingProgressBar() if show else None
-        if bar is not None:
-            callbacks.append(bar)  # last, where SB3's progress_bar=True puts it
+            callbacks.append(timed("selection", SeededEval(eval_vec, folder, max(eval_every // n_envs, 1), eval_episodes, eval_seed, score,
+                                                           best_name, between_steps=stop.check, keep_evaluated=keep_evaluated)))
+        if show:
+            bar = ClosingProgressBar()
+            workers.callback(bar.close)  # first of all: its display thread
+            callbacks.append(timed("logs", bar))  # last, where SB3's progress_bar=True puts it
         remaining = total_steps - model.num_timesteps
         if state is not None:
             set_rng_state(state["rng"])  # after the load, which re-seeds them
-        try:
-            if remaining > 0:
-                model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False)
-            checkpoint.save()
-            save_model_atomic(model, folder / final_name)
-        finally:
-            if bar is not None:
-                bar.close()
-            vec.close()
-            if eval_vec is not None:
-                eval_vec.close()
+        steps_before = model.num_timesteps
+        if profile is not None:
+            profile.add("start_up", time.perf_counter() - t_entry)
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False)
+        t_end = time.perf_counter()
+        checkpoint.save()
+        save_model_atomic(model, folder / final_name)
+        if profile is not None:
+            profile.add("checkpoints", time.perf_counter() - t_end)
+        t_close = time.perf_counter()
+    if profile is not None:
+        profile.add("shut_down", time.perf_counter() - t_close)
+        profile.steps = model.num_timesteps - steps_before
+        profile.wall_s = time.perf_counter() - t_entry
     return model
+
+
+def _timed_env(make_env: EnvFactory) -> object:
+    """``make_env``'s environment reporting its steps' wall time (``TimedEnv``)."""
+    return TimedEnv(make_env())
 
 
 class StopWhenAsked(BaseCallback):

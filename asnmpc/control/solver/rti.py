@@ -10,8 +10,10 @@ accepted plan (finite, slacks, a diverged sample, infeasible) is one more pass o
 
 On this tracking problem the full Gauss-Newton step is not always a contraction: where the plan lags
 far behind an accelerating reference, the neglected second-order term makes the GN iteration diverge
-locally (spectral radius about 1.45 measured at the start of ``monteblanco``). Each step therefore
-backtracks on an exact-penalty merit function, evaluated with a value-only rollout (no Jacobians).
+locally (spectral radius about 1.45 measured at the start of ``monteblanco-synth``). Each step therefore
+backtracks on an exact-penalty merit function, evaluated with a value-only rollout (no Jacobians), unless
+``globalization`` is ``fixed-step``: then the full step is taken, as the authors' acados solver does, and the one
+rollout at it gives the verdict.
 """
 
 from __future__ import annotations
@@ -73,6 +75,7 @@ class StructuredRti:
 
     def __init__(self, vehicle: VehicleParams, settings: MpcSettings, cache_dir: Path, stochastic: bool = True) -> None:
         s = self.s = settings
+        self._halvings = s.line_search_steps if s.globalization == "line-search" else 0
         self.stochastic = stochastic
         N = s.N
         limits = Limits(s.infeasible_from_node, s.infeasible_slack_tol, s.v_lon_min_mps, float(np.tan(s.sideslip_max_rad)))
@@ -159,7 +162,7 @@ class StructuredRti:
     def step(self, x0: np.ndarray, ref_x: np.ndarray, ref_y: np.ndarray, ref_yaw: np.ndarray, ref_v: np.ndarray,
              U: np.ndarray, kappa: float, n_u: int, sigma: np.ndarray) -> RtiResult:
         """One GN-SQP step from the plan ``U`` (2, N); the reference arrays have N+1 points (node 0 first)."""
-        s, N = self.s, self.s.N
+        N = self.s.N
         n_u = n_u if self.stochastic else 0
         ref = (ref_x, ref_y, ref_yaw, ref_v)
         t0 = time.perf_counter()
@@ -180,17 +183,17 @@ class StructuredRti:
         if exitflag < 0 or not np.isfinite(qp.d).all():
             return self._fail(U, "qp_failure" if exitflag < 0 else "nan", merit0, t0, t_lin, t_build, t_qp, exitflag, iters)
 
-        # Backtracking on the merit function with value-only rollouts.
+        # Backtracking on the merit function with value-only rollouts (none with the fixed step: the full one).
         # The inputs other than U are still in place from ``linearize``.
         dU, U_try = qp.d, self._U_in
         alpha = 1.0
         merit_out, g_try, var_try, Z_try, _ = self._val
-        for _ in range(s.line_search_steps + 1):
+        for _ in range(self._halvings + 1):
             np.multiply(dU, alpha, out=U_try)
             U_try += U_flat
             self._fv()
             merit = float(merit_out[0])
-            if merit <= merit0 or alpha <= 2.0 ** -s.line_search_steps:
+            if merit <= merit0 or alpha <= 2.0 ** -self._halvings:
                 break
             alpha *= 0.5
         t_ls = time.perf_counter()
