@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from asnmpc.errors import Interrupted, UserError
-from asnmpc.experiments.controllers import ABLATION_DEFAULTS, CONTROLLERS, SCHEDULED_PATTERN, STATIC_PATTERN
+from asnmpc.experiments.controllers import ABLATION_DEFAULTS, CONTROLLERS, ORACLE_PATTERN, SCHEDULED_PATTERN, STATIC_PATTERN
 from asnmpc.signals import interrupt_on_sigterm
 from asnmpc.threads import pin_blas_env
 
@@ -260,7 +260,7 @@ def simulate(
 def eval_(
     track: list[str] = typer.Option(["modena"], help="Track(s); repeat the option for several."),
     scenario: list[str] = typer.Option(["accurate"], help="nominal, accurate, inaccurate, inaccurate-low, inaccurate-high, feasibility (repeatable)."),
-    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help=f"{', '.join(CONTROLLERS)}, {STATIC_PATTERN}, or {SCHEDULED_PATTERN} (repeatable)."),
+    controller: list[str] = typer.Option(["ssnmpc", "asnmpc"], help=f"{', '.join(CONTROLLERS)}, {STATIC_PATTERN}, {ORACLE_PATTERN}, or {SCHEDULED_PATTERN} (repeatable)."),
     seeds: int = typer.Option(5, help="Seeds per job; every controller faces the same noise for a seed."),
     first_seed: int = typer.Option(0, "--first-seed", help="The first seed: --seeds 10 --first-seed 10 runs seeds 10-19 (fresh seeds to confirm a finding)."),
     policy: Optional[list[str]] = typer.Option(None, help="Policy file for the asnmpc controllers (default: the shipped agents), "

@@ -247,3 +247,35 @@ def test_the_compiled_plant_and_prediction_give_the_interpreted_loop_bit_for_bit
         logs[compile_] = loop.run().log.drop(columns="solve_ms")  # (wall time)
     assert logs[True]["est_sigma_v_lon"].notna().any()
     pd.testing.assert_frame_equal(logs[True], logs[False], check_exact=True)
+
+
+def test_a_restored_loop_goes_on_as_the_uninterrupted_run_bit_for_bit():
+    """A noisy 20 s SNMPC run with the online estimate that the SNMPC assumes: snapshotted at a random step, run on
+    from there with another kappa and n_u, then restored, it logs the uninterrupted run value for value; and so
+    does a fresh loop built from the same config that restores the snapshot, pickled, with the log so far."""
+    import pickle
+
+    import pandas as pd
+
+    from asnmpc.experiments.build import build_controller, build_loop
+
+    cfg, _ = compose_config(["controller=snmpc", "disturbance=paper", "estimator=innovation", "controller.sigma_assumption=estimated",
+                             "sim.duration_s=20", "seed=3"])
+    loop = build_loop(cfg, build_controller(cfg))
+    timings = ["solve_ms", "eval_ms", "qp_ms"]  # (wall time)
+    full = loop.run().log.drop(columns=timings)
+    assert full["est_sigma_v_lon"].notna().any() and len(full) == loop.n_steps
+    k = int(np.random.default_rng(7).integers(100, loop.n_steps - 100))
+    loop.reset()
+    loop.advance(k)
+    snap, with_log = loop.snapshot(), pickle.dumps(loop.snapshot(log=True))
+    loop.controller.set_params(kappa=1.5, n_u=5)
+    loop.advance(150)  # another future from the same state
+    loop.restore(snap)
+    loop.advance(loop.n_steps)
+    pd.testing.assert_frame_equal(loop.log().drop(columns=timings), full, check_exact=True)
+    other = build_loop(cfg, build_controller(cfg))
+    other.restore(pickle.loads(with_log))
+    assert other.k == k
+    other.advance(other.n_steps)
+    pd.testing.assert_frame_equal(other.log().drop(columns=timings), full, check_exact=True)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from asnmpc.control.base import StepInfo
+from asnmpc.snapshot import Stateful
 from asnmpc.track.reference import ReferenceWindow
 from asnmpc.vehicle.ggv import Ggv
 from asnmpc.vehicle.params import VehicleParams
@@ -26,7 +27,7 @@ class PurePursuitGains:
     speed_preview_s: float = 0.8
 
 
-class PurePursuitPI:
+class PurePursuitPI(Stateful):
     """Steering: pure pursuit on the reference point one look-ahead ahead, rate-limited to omega_max.
 
     Speed: PI on the reference speed ``speed_preview_s`` ahead, demanded acceleration clipped to the
@@ -34,6 +35,7 @@ class PurePursuitPI:
     """
 
     name = "baseline"
+    STATE = ("_int",)  # the speed loop's integrator
 
     def __init__(self, vehicle: VehicleParams, gains: PurePursuitGains | None = None, horizon: tuple[int, float] = (39, 0.08), dt: float = 0.02) -> None:
         """``dt``: seconds between two calls (the integrator step)."""

@@ -11,6 +11,7 @@ from asnmpc.control.base import StepInfo
 from asnmpc.control.settings import MpcSettings
 from asnmpc.control.solver.rti import RtiResult, StructuredRti
 from asnmpc.errors import UserError
+from asnmpc.snapshot import Stateful
 from asnmpc.track.reference import ReferenceWindow
 from asnmpc.vehicle.params import VehicleParams
 
@@ -21,14 +22,17 @@ def shift_plan(U: np.ndarray, fraction: float) -> np.ndarray:
     return (1.0 - fraction) * U + fraction * nxt
 
 
-class Mpc:
+class Mpc(Stateful):
     """The (S)NMPC as a controller. ``stochastic=False`` is the nominal NMPC.
 
     Each call shifts the previous plan by ``dt_call``, takes one RTI step from it and applies the first
     control. On any status other than ``ok`` it applies the shifted previous plan instead and marks
     the step; the next call starts again from that plan, so a failure does not poison later solves.
-    The first call of a run iterates ``first_iterations`` times to start from a converged plan.
+    The first call of a run iterates ``first_iterations`` times to start from a converged plan. Its state
+    (``snapshot``): the plan, the last result, the run-time parameters and the QP's warm start.
     """
+
+    STATE = ("U", "_has_plan", "last", "kappa", "n_u", "sigma_w")
 
     def __init__(self, vehicle: VehicleParams, settings: MpcSettings, cache_dir: Path, stochastic: bool = True, first_iterations: int = 10) -> None:
         self.s = settings
@@ -61,6 +65,13 @@ class Mpc:
             if sig.shape != (3,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
                 raise UserError(f"sigma_w: expected 3 finite values >= 0 (v_lon, v_lat, psi_dot), got {[float(v) for v in np.ravel(sig)]}")
             self.sigma_w = sig
+
+    def snapshot(self) -> dict:
+        return {**super().snapshot(), "qp": self.rti.qp.snapshot()}
+
+    def restore(self, snap: dict) -> None:
+        super().restore(snap)
+        self.rti.qp.restore(snap["qp"])
 
     def reset(self, x0: np.ndarray) -> None:
         self.rti.qp.reset()

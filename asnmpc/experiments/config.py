@@ -22,6 +22,7 @@ from omegaconf.errors import OmegaConfBaseException
 from asnmpc.control.settings import MpcSettings
 from asnmpc.errors import UserError
 from asnmpc.rl.env import EnvSettings
+from asnmpc.rl.oracle import OracleSettings
 from asnmpc.paths import CONF_DIR
 from asnmpc.sim.sigma_estimator import EstimatorSettings
 from asnmpc.sim.simulator import SimSettings
@@ -150,6 +151,7 @@ class AppConfig:
     adapt: AdaptConfig = field(default_factory=AdaptConfig)
     rl: EnvSettings = field(default_factory=EnvSettings)
     ppo: PpoConfig = field(default_factory=PpoConfig)
+    oracle: OracleSettings = field(default_factory=OracleSettings)  # the asnmpc-oracle controller's grid and scores
     paths: PathsConfig = field(default_factory=PathsConfig)
     seed: int = 0
     tag: str = ""

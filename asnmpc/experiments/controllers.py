@@ -20,7 +20,12 @@ CONTROLLERS: dict[str, tuple[list[str], str | None]] = {
     "asnmpc-robust": (["controller=snmpc"], "both-robust"),
     # The agent trained on random layouts (rl.tracks=[random]).
     "asnmpc-tracks": (["controller=snmpc"], "both-tracks"),
+    # The ceiling of adaptation: each interval's best (kappa, n_u) of a grid, tried from the loop's state (``oracle.*``).
+    "asnmpc-oracle": (["controller=snmpc", "adapt=both"], None),
 }
+ORACLE = "asnmpc-oracle"
+# The oracle with its noise and objective in the name, e.g. asnmpc-oracle-sampled-reward (``jobs.parse_oracle``)
+ORACLE_PATTERN = "asnmpc-oracle-<clairvoyant|sampled>-<reward|e_lat>"
 STATIC_PATTERN = "ssnmpc-k<kappa>-n<n_u>"  # a static SNMPC with its own kappa and n_u (``jobs.parse_static``)
 # An SNMPC controller with kappa placed by hand on stretches of the track (conf/kappa_schedule), e.g.
 # asnmpc+monteblanco-synth-exits or asnmpc+monteblanco-synth-exits@0.8 (``jobs.split_scheduled``)

@@ -12,16 +12,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.agents import shipped_policy
 from asnmpc.experiments.build import build_controller, build_loop, build_track, noise_free
-from asnmpc.experiments.config import check_effective, compose_config, to_yaml
-from asnmpc.experiments.controllers import CONTROLLERS, SCHEDULED_PATTERN, STATIC_PATTERN
+from asnmpc.experiments.config import AppConfig, check_effective, compose_config, to_yaml
+from asnmpc.experiments.controllers import CONTROLLERS, ORACLE, ORACLE_PATTERN, SCHEDULED_PATTERN, STATIC_PATTERN
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.scenarios import scenario_overrides
 from asnmpc.paths import group_options
+from asnmpc.rl.oracle import NOISES, OBJECTIVES, Oracle
 from asnmpc.rl.policy import LAYOUT, load_policy
 from asnmpc.rl.spaces import ESTIMATE_FIELDS
 
@@ -65,6 +67,20 @@ def parse_static(name: str) -> tuple[float, int] | None:
     return None
 
 
+def parse_oracle(name: str) -> tuple[str, str] | None:
+    """(noise, objective) of an ``ORACLE_PATTERN`` name, else None."""
+    prefix = f"{ORACLE}-"
+    if not name.startswith(prefix):
+        return None
+    noise, _, objective = name[len(prefix):].partition("-")
+    return (noise, objective) if noise in NOISES and objective in OBJECTIVES else None
+
+
+def is_oracle(name: str) -> bool:
+    """Whether ``name`` is the oracle, with or without its noise and objective."""
+    return name == ORACLE or parse_oracle(name) is not None
+
+
 def kappa_schedules() -> list[str]:
     """The hand placements of kappa (``conf/kappa_schedule/*.yaml``) but ``none``."""
     return [name for name in group_options("kappa_schedule") if name != "none"]
@@ -96,7 +112,10 @@ def controller_overrides(name: str) -> list[str]:
     if static is not None:
         kappa, n_u = static
         return ["controller=snmpc", "adapt=none", f"controller.mpc.kappa={kappa}", f"controller.mpc.n_u={n_u}"]
-    raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, {STATIC_PATTERN}, or {SCHEDULED_PATTERN})")
+    oracle = parse_oracle(name)
+    if oracle is not None:
+        return [*CONTROLLERS[ORACLE][0], f"oracle.noise={oracle[0]}", f"oracle.objective={oracle[1]}"]
+    raise UserError(f"unknown controller '{name}' (known: {', '.join(CONTROLLERS)}, {STATIC_PATTERN}, {ORACLE_PATTERN}, or {SCHEDULED_PATTERN})")
 
 
 def policy_for(job: Job) -> Path | None:
@@ -142,15 +161,30 @@ def validate(jobs: list[Job], base: list[str]) -> list[Job]:
             continue
         (cfg, _), policy = job_config(job, base)
         build_track(cfg)
+        if is_oracle(job.controller):
+            check_oracle(cfg)
         if policy is not None:
             load_policy(policy, build_env(evaluation_config(cfg)).layout())
         quiet[job.group] = noise_free(cfg)
     return [j for j in jobs if not quiet[j.group] or j.seed == lowest[j.group]]
 
 
+def check_oracle(cfg: AppConfig) -> None:
+    """A ``UserError`` for an oracle's job that cannot run: its grid or settings, or an MPC without PCE samples."""
+    if cfg.controller.name != "snmpc" or cfg.controller.mpc.n_samples < 1:
+        raise UserError(f"{ORACLE}: expected the SNMPC with PCE samples (controller=snmpc, controller.mpc.n_samples >= 1), "
+                        f"got controller={cfg.controller.name} with {cfg.controller.mpc.n_samples} samples")
+    cfg.oracle.check(cfg.controller.mpc.N)
+
+
+ORACLE_COLUMNS = ["interval", "t_s", "s_m", "kappa", "n_u", "score", "chosen"]
+
+
 def run_job(job: Job, base: list[str], folder: Path) -> dict:
-    """Run one job into ``folder`` (summary.json is written last: its presence marks a finished job)."""
+    """Run one job into ``folder`` (summary.json is written last: its presence marks a finished job). The oracle's
+    job also writes ``oracle.csv``: every candidate's score at every interval, and which was chosen."""
     (cfg, node), policy = job_config(job, base)
+    oracle_rows: list[list] = []
     if job.controller == "nmpc":
         controller = build_controller(cfg)
         loop = build_loop(cfg, controller)
@@ -158,12 +192,27 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
     else:
         cfg = evaluation_config(cfg)
         env = build_env(cfg)
-        model = load_policy(policy, env.layout()) if policy is not None else None
+        if is_oracle(job.controller):
+            check_oracle(cfg)
+            oracle = Oracle(env, cfg.oracle, cfg.seed)
+
+            def act(_obs):
+                action, scores = oracle.choose()
+                s_m = float(env.loop.ref.s[0]) % env.track.length  # where the interval starts
+                interval = len(oracle_rows) // len(scores)
+                for kappa, n_u, score in scores:
+                    chosen = bool((Oracle.action(kappa, n_u) == action).all())
+                    oracle_rows.append([interval, env.loop.k * cfg.sim.dt, s_m, kappa, n_u, score, chosen])
+                return action
+        else:
+            model = load_policy(policy, env.layout()) if policy is not None else None
+
+            def act(obs):
+                return model.predict(obs, deterministic=True)[0] if model is not None else 0  # adapt=none: one action
         obs, _ = env.reset(seed=cfg.seed, options={"noise_seed": cfg.seed, "start_s": cfg.sim.start_s})
         done, episode_return, chosen = False, 0.0, []
         while not done:
-            action = model.predict(obs, deterministic=True)[0] if model is not None else 0  # adapt=none: one action
-            obs, reward, term, trunc, info = env.step(action)
+            obs, reward, term, trunc, info = env.step(act(obs))
             episode_return += reward
             chosen.append(info["estimate_chosen"])
             done = term or trunc
@@ -172,6 +221,8 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
         if env.codec.choose_estimate:
             result.summary["estimate_share"] = float(np.mean(chosen))  # of the agent's intervals
     folder.mkdir(parents=True, exist_ok=True)
+    if oracle_rows:
+        write_atomic(folder / "oracle.csv", lambda p: pd.DataFrame(oracle_rows, columns=ORACLE_COLUMNS).to_csv(p, index=False))
     write_text_atomic(folder / "config.yaml", to_yaml(node))
     write_atomic(folder / "log.parquet", lambda p: result.log.to_parquet(p, index=False))
     summary = {"controller": job.name, "scenario": job.scenario, "track": Path(job.track).stem, "seed": job.seed, **result.summary}

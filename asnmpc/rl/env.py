@@ -30,6 +30,7 @@ import numpy as np
 from asnmpc.rl.spaces import ActionCodec, observation_fields
 from asnmpc.sim.disturbance import SIGMA_W_KEYS
 from asnmpc.sim.simulator import ClosedLoop
+from asnmpc.snapshot import capture, put_back
 from asnmpc.track.track import Track
 
 OBS_CLIP = 10.0
@@ -166,6 +167,21 @@ class AsnmpcEnv(gym.Env):
     def _apply_choice(self) -> None:
         use = self._use_estimate and self._estimated is not None
         self.mpc.set_params(sigma_w=self._estimated if use else self._assumption)
+
+    # What decides the rest of an episode besides the loop: the last interval's figures (observed), the drawn
+    # assumption and the agent's choice of the estimate.
+    STATE = ("_last", "_factor", "_assumed", "_assumption", "_estimated", "_use_estimate")
+
+    def snapshot(self) -> dict:
+        """The episode's state now: the loop's (``ClosedLoop.snapshot``), this environment's and its generator's;
+        restored on the episode's track."""
+        return {"loop": self.loop.snapshot(), "env": capture(self, self.STATE), "rng": self.np_random.bit_generator.state}
+
+    def restore(self, snap: dict) -> None:
+        """Put back a ``snapshot``: the episode goes on as it would have from there."""
+        put_back(self, snap["env"])
+        self.np_random.bit_generator.state = snap["rng"]
+        self.loop.restore(snap["loop"])
 
     def layout(self) -> dict:
         """What a policy trained on this environment expects: observation fields and action space."""

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from asnmpc.errors import UserError
+from asnmpc.snapshot import Stateful
 from asnmpc.vehicle.model import NX
 
 SIGMA_KEYS = ("xy", "psi", "v_lon", "v_lat", "psi_dot", "delta_f")
@@ -50,8 +51,10 @@ class SigmaRanges:
         return all(hi == 0 for _, hi in self.ranges.values())
 
 
-class NoiseProcess:
-    """Pre-drawn noise for a run of ``n_steps`` steps of ``dt`` seconds."""
+class NoiseProcess(Stateful):
+    """Pre-drawn noise for a run of ``n_steps`` steps of ``dt`` seconds; its state is the draws and their schedule."""
+
+    STATE = ("sigma_schedule", "_state_sigma", "_z")
 
     def __init__(self, ranges: SigmaRanges, n_steps: int, dt: float, period_s: float, seed: int) -> None:
         self.ranges = ranges
@@ -70,6 +73,12 @@ class NoiseProcess:
         self._state_sigma = self.sigma_schedule @ _SPREAD
         self._z = rng_noise.standard_normal((self.n_steps, NX))
         self._z[:, 7] = 0.0
+
+    def redraw(self, step: int, rng: np.random.Generator) -> None:
+        """Fresh standard-normal draws from ``rng`` for the steps from ``step`` on (the same sigma schedule)."""
+        future = self._z[step:]
+        future[:] = rng.standard_normal(future.shape)
+        future[:, 7] = 0.0
 
     def sigma_at(self, step: int) -> dict[str, float]:
         """The sigmas in force at ``step``."""

@@ -16,6 +16,7 @@ import numpy as np
 
 from asnmpc.errors import UserError
 from asnmpc.native import NativeBuild
+from asnmpc.snapshot import Stateful
 from asnmpc.vehicle.model import NX, STATE_NAMES
 
 # Windows (measurements) of the authors' loop, by state name.
@@ -42,13 +43,15 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-class MovingAverage:
+class MovingAverage(Stateful):
     """Moving average of the last ``n_i`` measurements of each state i (fewer right after ``reset``).
 
     The yaw is averaged as offsets from the newest measurement wrapped to [-pi, pi), so a window that
     straddles a 2 pi jump of a wrapped heading still averages correctly. With ``native`` the update runs in
-    compiled C (``estimator.c``, numpy's estimate bit for bit), else in numpy.
+    compiled C (``estimator.c``, numpy's estimate bit for bit), else in numpy. Its state: the measurements held.
     """
+
+    STATE = ("_buf", "_count")
 
     def __init__(self, windows: Mapping[str, int], native: NativeBuild | None = None) -> None:
         self.n = window_lengths(windows)

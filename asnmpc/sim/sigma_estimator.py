@@ -26,6 +26,7 @@ from asnmpc.fastcall import FastCall
 from asnmpc.native import NativeBuild
 from asnmpc.sim.disturbance import SIGMA_KEYS, STATE_OF
 from asnmpc.sim.estimator import wrap_angle
+from asnmpc.snapshot import Stateful
 from asnmpc.vehicle.model import NU, NX, STATE_NAMES, step_function
 from asnmpc.vehicle.params import VehicleParams
 
@@ -67,12 +68,15 @@ def prediction_function(vehicle: VehicleParams, dt: float, substeps: int) -> ca.
     return ca.Function("prediction", [x, u], [x_next, ca.densify(ca.jacobian(x_next, x))], ["x", "u"], ["x_next", "J"])
 
 
-class InnovationEstimator:
+class InnovationEstimator(Stateful):
     """The windowed innovation estimate for a loop of step ``dt`` (s); ``vehicle`` is the model it predicts with.
 
     Per step: ``predict`` with the plant's state and input as the measurement gives them, then ``update``
-    with the next measurement. ``sigma()`` is the estimate by ``disturbance.SIGMA_KEYS`` once ``ready``.
+    with the next measurement. ``sigma()`` is the estimate by ``disturbance.SIGMA_KEYS`` once ``ready``. Its state:
+    the window of innovations, and a prediction that waits for its measurement.
     """
+
+    STATE = ("_n", "_pending", "sigma_by_key", "_e2_sum", "_e2", "_jj")
 
     def __init__(self, vehicle: VehicleParams, settings: EstimatorSettings, dt: float, substeps: int,
                  native: NativeBuild | None = None) -> None:
@@ -96,6 +100,14 @@ class InnovationEstimator:
         self._pending = False
         self.sigma_by_key = np.full(len(SIGMA_KEYS), np.nan)
         self._e2_sum = np.zeros(_NOISY)
+
+    def snapshot(self) -> dict:
+        return {**super().snapshot(), "prediction": [r.copy() for r in self._f.res]}
+
+    def restore(self, snap: dict) -> None:
+        super().restore(snap)
+        for buffer, saved in zip(self._f.res, snap["prediction"]):
+            buffer[...] = saved
 
     def predict(self, x0: np.ndarray, u: np.ndarray) -> None:
         """The model's step from ``x0`` (the plant's start state as the measurement has it) with the plant input ``u``."""

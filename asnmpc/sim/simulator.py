@@ -17,6 +17,7 @@ from asnmpc.sim.disturbance import SIGMA_KEYS, NoiseProcess
 from asnmpc.sim.estimator import PAPER_WINDOWS, MovingAverage
 from asnmpc.sim.metrics import summarize
 from asnmpc.sim.sigma_estimator import InnovationEstimator
+from asnmpc.snapshot import Stateful
 from asnmpc.track.projection import Projector
 from asnmpc.track.reference import ArcLengthPlanner, Planner
 from asnmpc.track.track import Track
@@ -98,7 +99,7 @@ def make_planner(track: Track, settings: SimSettings, n_points: int, dt: float, 
     return Planner(track, n_points, dt, net_acceleration_max(vehicle) if settings.reference == "retimed" else None, projector=projector)
 
 
-class ClosedLoop:
+class ClosedLoop(Stateful):
     """Runs a controller on a track against a plant with its own parameters (model mismatch allowed).
 
     Each step: the noise is added to the true state (the plant never sees it), the estimator smooths
@@ -106,7 +107,14 @@ class ClosedLoop:
     the controller solves, and the actuation passes its output to the plant, which integrates over dt.
     ``x_est`` and ``ref`` are what the controller gets at the next step (set at ``reset`` and after
     every step), so an agent observes exactly what the controller will see.
+
+    ``snapshot()`` is everything that decides the rest of a run (the plant, the measurement, estimate and
+    window at hand, the progress, the step and the log's position, and the state of the controller, the
+    planner, the projection, the estimators and the noise), as a picklable dict; ``restore`` puts it back, in
+    this loop or in another built from the same config, and the run goes on as it would have.
     """
+
+    STATE = ("x", "x_meas", "x_est", "ref", "_proj", "_progress", "_s_prev", "k", "lap_time", "stop_reason")
 
     def __init__(self, track: Track, plant: VehicleParams, controller: Controller, settings: SimSettings, noise: NoiseProcess | None = None,
                  sigma_listener: Callable[[dict[str, float]], None] | None = None, planner_vehicle: VehicleParams | None = None,
@@ -151,7 +159,6 @@ class ClosedLoop:
     def reset(self, start_s: float | None = None) -> np.ndarray:
         """Put the vehicle on the race line (at ``start_s``, default the config's) and clear the log."""
         cfg, track = self.cfg, self.track
-        n = self.n_steps
         self.x = initial_state(track, cfg.start_s if start_s is None else start_s, self.plant)
         self.controller.reset(self.x.copy())
         self.planner.reset()
@@ -159,14 +166,9 @@ class ClosedLoop:
         self.estimator.reset()
         if self.sigma_estimator is not None:
             self.sigma_estimator.reset()
-            self._sigma_est = np.full((n, len(SIGMA_KEYS)), np.nan)
         if self.estimate_listener is not None:
             self.estimate_listener(None)
-        self._states = np.full((3, n, len(STATE_NAMES)), np.nan)  # true, measured, estimated
-        self._inputs = np.full((n, len(INPUT_NAMES)), np.nan)
-        self._cols = {name: np.full(n, np.nan) for name in SERIES}
-        self._extra: dict[str, np.ndarray] = {}
-        self._status = np.empty(n, dtype=object)
+        self._new_log()
         self._progress = 0.0
         self.k = 0
         self.lap_time: float | None = None
@@ -176,6 +178,56 @@ class ClosedLoop:
         self._measure()
         self._s_prev = self._proj.s
         return self.x.copy()
+
+    def _parts(self) -> dict[str, Stateful]:
+        parts = {"controller": self.controller, "planner": self.planner, "truth_projector": self.truth_projector,
+                 "estimator": self.estimator, "sigma_estimator": self.sigma_estimator, "noise": self.noise}
+        return {name: part for name, part in parts.items() if part is not None}
+
+    def snapshot(self, log: bool = False) -> dict:
+        """The loop's state now (see the class); with ``log`` also the steps logged so far (else ``restore`` keeps
+        the log this loop holds before the snapshot's step)."""
+        snap = {**super().snapshot(), **{name: part.snapshot() for name, part in self._parts().items()}}
+        if log:
+            k = self.k
+            snap["log"] = {"states": self._states[:, :k].copy(), "inputs": self._inputs[:k].copy(), "status": self._status[:k].copy(),
+                           "cols": {n: c[:k].copy() for n, c in self._cols.items()}, "extra": {n: c[:k].copy() for n, c in self._extra.items()},
+                           "sigma_est": self._sigma_est[:k].copy() if self.sigma_estimator is not None else None}
+        return snap
+
+    def restore(self, snap: dict) -> None:
+        """Put back a ``snapshot``: the steps from its step on are unlogged again."""
+        super().restore(snap)
+        for name, part in self._parts().items():
+            part.restore(snap[name])
+        if not hasattr(self, "_states"):  # a loop that has not run yet
+            self._new_log()
+        k, saved = self.k, snap.get("log")
+        if saved is not None:
+            self._states[:, :k], self._inputs[:k], self._status[:k] = saved["states"], saved["inputs"], saved["status"]
+            for name, col in saved["cols"].items():
+                self._cols[name][:k] = col
+            self._extra = {name: np.full(self.n_steps, np.nan) for name in saved["extra"]}
+            for name, col in saved["extra"].items():
+                self._extra[name][:k] = col
+            if saved["sigma_est"] is not None:
+                self._sigma_est[:k] = saved["sigma_est"]
+        self._states[:, k:], self._inputs[k:], self._status[k:] = np.nan, np.nan, None
+        for col in (*self._cols.values(), *self._extra.values()):
+            col[k:] = np.nan
+        if self.sigma_estimator is not None:
+            self._sigma_est[k:] = np.nan
+
+    def _new_log(self) -> None:
+        """Empty log arrays for a whole run."""
+        n = self.n_steps
+        if self.sigma_estimator is not None:
+            self._sigma_est = np.full((n, len(SIGMA_KEYS)), np.nan)
+        self._states = np.full((3, n, len(STATE_NAMES)), np.nan)  # true, measured, estimated
+        self._inputs = np.full((n, len(INPUT_NAMES)), np.nan)
+        self._cols = {name: np.full(n, np.nan) for name in SERIES}
+        self._extra: dict[str, np.ndarray] = {}
+        self._status = np.empty(n, dtype=object)
 
     def reseed(self, seed: int) -> None:
         """Draw the noise anew (sigma schedule and draws) from ``seed``; takes effect at the next ``reset``."""

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from asnmpc.native import NativeBuild
+from asnmpc.snapshot import Stateful
 from asnmpc.track.track import Track
 
 
@@ -27,13 +28,15 @@ class Projection:
 SOURCE = Path(__file__).with_name("projection.c")
 
 
-class Projector:
+class Projector(Stateful):
     """Finds the closest race-line point, searching around the last one (handles the lap wrap).
 
     The distance is to the polyline segments, not to the vertices. A first call (or ``reset``) searches
     the whole lap. With ``native`` the search runs in compiled C (``projection.c``, the numpy search's
-    results bit for bit), else in numpy.
+    results bit for bit), else in numpy. Its state is the last point found.
     """
+
+    STATE = ("_last",)
 
     def __init__(self, track: Track, window_back: int = 20, window_ahead: int = 80, native: NativeBuild | None = None) -> None:
         self.track = track

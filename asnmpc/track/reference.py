@@ -87,6 +87,13 @@ class ArcLengthPlanner:
     def reset(self) -> None:
         self.projector.reset()
 
+    def snapshot(self) -> dict:
+        """Its state: its projector's (the windows it keeps are those its inputs give)."""
+        return self.projector.snapshot()
+
+    def restore(self, snap: dict) -> None:
+        self.projector.restore(snap)
+
     def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None, s_proj: float | None = None) -> ReferenceWindow:
         """The window from the line point nearest to (x_pos, y_pos); ``v`` is not used. ``s_proj``: the arc
         length (m) of the position's projection when the caller has it already."""
@@ -148,6 +155,13 @@ class Planner:
 
     def reset(self) -> None:
         self.projector.reset()
+
+    def snapshot(self) -> dict:
+        """Its state: its projector's (the windows it keeps are those its inputs give)."""
+        return self.projector.snapshot()
+
+    def restore(self, snap: dict) -> None:
+        self.projector.restore(snap)
 
     def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None, s_proj: float | None = None) -> ReferenceWindow:
         """Reference from the closest race-line point, re-timed from speed ``v`` (m/s) when the planner

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 
+from asnmpc.snapshot import Stateful
+
 INF = 1e30
 
 
@@ -28,8 +30,11 @@ class QpSolution:
     with_slacks: bool
 
 
-class SoftQp:
-    """Preallocated workspace for QPs of ``nv`` variables, ``n_soft`` soft and ``n_hard`` hard rows."""
+class SoftQp(Stateful):
+    """Preallocated workspace for QPs of ``nv`` variables, ``n_soft`` soft and ``n_hard`` hard rows; its state is
+    the warm start."""
+
+    STATE = ("lam_hard", "lam_soft")
 
     def __init__(self, nv: int, n_soft: int, n_hard: int, l1: float, l2: float, iter_limit: int, time_limit_s: float) -> None:
         self.nv, self.ns, self.nh = nv, n_soft, n_hard
