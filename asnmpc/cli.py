@@ -322,7 +322,8 @@ def ablate(
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address."),
     resume: Optional[Path] = typer.Option(None, help="Finish an interrupted ablate folder (skips finished jobs, grid included); the same options."),
-    study: str = typer.Option("paper", help="paper, or static-grid: first find the best static (kappa, n_u) on monteblanco."),
+    study: str = typer.Option("paper", help="paper; static-grid: first find the best static (kappa, n_u) on monteblanco; ceiling: the "
+                              "oracle's gain against sSNMPC, the best static pair of its grid and both (monteblanco, accurate and inaccurate)."),
     grid_seeds: Optional[int] = typer.Option(None, help="Seeds per pair of the static grid (default: --seeds)."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
@@ -338,6 +339,13 @@ def ablate(
     folder, runs, summary, report = run_ablation(
         spec, base, resume, executor, workers, address,
         on_grid=lambda name, grid: console.print(f"best static pair on monteblanco (accurate): {name} (grid in {grid})"))
+    if study == "ceiling":
+        import pandas as pd
+
+        console.print(_table("the ceiling of adaptation: paired by seed against sSNMPC and the best static pair of the oracle's grid",
+                             pd.read_csv(report, keep_default_na=False).to_dict("records")))
+        console.print(f"table: {report}")
+        return
     cols = ["controller", "scenario", "track", "seeds", "max_abs_e_lat_m", "infeasible_calls", "laps_completed", "early_stops", "improvement_max_e_lat_pct"]
     console.print(_table("ablate: mean over seeds; improvement in max |e_lat| over ssnmpc [%]", summary[cols].to_dict("records")))
     console.print(f"report: {report}")
@@ -387,6 +395,8 @@ def bench(
     train: bool = typer.Option(False, "--train", help="Instead: where a short training's time goes, by part (s per 1,000 steps), and its steps/h."),
     rollouts: int = typer.Option(4, help="With --train: PPO rollouts (ppo.n_steps x --n-envs steps each)."),
     n_envs: int = typer.Option(2, "--n-envs", help="With --train: environment workers."),
+    oracle: bool = typer.Option(False, "--oracle", help="Instead: the asnmpc-oracle's seconds per interval and per candidate (oracle.* sets its grid)."),
+    intervals: int = typer.Option(3, help="With --oracle: intervals timed from the start, per noise kind."),
     estimator: bool = typer.Option(False, "--estimator", help="Instead: how fast and well the online noise estimate follows the re-draws."),
     seeds: int = typer.Option(10, help="With --estimator: seeds (110 s runs) per loop preset."),
     workers: Optional[int] = typer.Option(None, help="With --estimator: local workers (default: the number of cores)."),
@@ -413,6 +423,9 @@ def bench(
         return
     if train:
         _bench_train(rollouts, n_envs, out, overrides or [])
+        return
+    if oracle:
+        _bench_oracle(intervals, out, overrides or [])
         return
     if estimator:
         _bench_estimator(seeds, workers, out, overrides or [])
@@ -465,6 +478,32 @@ def _bench_train(rollouts: int, n_envs: int, out: Optional[Path], overrides: lis
         if out is not None:
             write_atomic(out, lambda p: table.to_csv(p, index=False))
     console.print(_table(f"where the training's time goes: {rate:,.0f} steps/h", table.to_dict("records")))
+    console.print(f"run folder: {rf.final}")
+
+
+def _bench_oracle(intervals: int, out: Optional[Path], overrides: list[str]) -> None:
+    """``asnmpc bench --oracle``: the oracle's cost on monteblanco under the accurate noise; print and write the table."""
+    import sys as _sys
+
+    from asnmpc.atomic import write_atomic
+    from asnmpc.experiments.bench import oracle_cost
+    from asnmpc.experiments.build import runs_root
+    from asnmpc.experiments.config import to_yaml
+    from asnmpc.experiments.controllers import CONTROLLERS, ORACLE
+    from asnmpc.experiments.rundir import collect_meta, run_folder, write_provenance
+
+    if intervals < 1:
+        raise UserError(f"--intervals: expected >= 1, got {intervals}")
+    cfg, node, ov = _compose({}, [*CONTROLLERS[ORACLE][0], "scenario=accurate", *overrides])
+    cfg.oracle.check(cfg.controller.mpc.N)
+    with run_folder(runs_root(cfg), "bench", cfg.track.name, "oracle") as rf:
+        write_provenance(rf.path, to_yaml(node), ov, collect_meta({"seed": cfg.seed, "intervals": intervals}, _sys.argv))
+        with console.status(f"timing the oracle's choice at {intervals} intervals, clairvoyant and sampled"):
+            table = oracle_cost(cfg, intervals)
+        write_atomic(rf.path / "bench_oracle.csv", lambda p: table.to_csv(p, index=False))
+        if out is not None:
+            write_atomic(out, lambda p: table.to_csv(p, index=False))
+    console.print(_table("the oracle's cost (s)", table.to_dict("records")))
     console.print(f"run folder: {rf.final}")
 
 

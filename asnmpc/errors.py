@@ -1,4 +1,11 @@
-"""The one exception type for a user's mistake: the CLI prints it as one line and exits non-zero."""
+"""The one exception type for a user's mistake: the CLI prints it as one line and exits non-zero; and the reading of
+the JSON files the tool writes and reads back, where a damaged one is such a line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
 
 
 class UserError(Exception):
@@ -18,3 +25,15 @@ def check_choice(name: str, value: object, choices) -> None:
     """Raise a ``UserError`` naming ``name`` and its ``choices`` unless ``value`` is one of them."""
     if value not in choices:
         raise UserError(f"{name}: expected one of {', '.join(map(str, choices))}, got '{value}'")
+
+
+def read_json(path: Path, expected: str) -> Any:
+    """The JSON in ``path``; a file that is not valid JSON (truncated, overwritten) or has no key ``expected`` of a
+    JSON object is a ``UserError`` naming it."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise UserError(f"{path}: damaged, not valid JSON ({e}); expected the file asnmpc wrote there") from None
+    if not isinstance(data, dict) or expected not in data:
+        raise UserError(f"{path}: damaged, expected a JSON object with '{expected}'")
+    return data

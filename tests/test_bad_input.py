@@ -110,6 +110,8 @@ CASES = [
     (["train", "rl.reward_violated_mode=double"], "rl.reward_violated_mode"),
     (["bench", "--estimator", "--seeds", "0"], "--seeds"),
     (["bench", "--train", "--rollouts", "0"], "--rollouts and --n-envs: expected >= 1"),
+    (["bench", "--oracle", "--intervals", "0"], "--intervals: expected >= 1"),
+    (["bench", "--oracle", "oracle.n_u=[]"], "oracle.kappa, oracle.n_u: expected a grid"),
     (["simulate", "--controller", "snmpc", "controller.mpc.globalization=newton"], "controller.mpc.globalization: expected one of line-search, fixed-step"),
     (["eval", "--controller", "ssnmpc", "--seeds", "1", "controller.mpc.globalization=full"], "controller.mpc.globalization"),
     (["ablate", "--study", "everything"], "--study"),

@@ -146,6 +146,17 @@ def test_bench_train_times_every_part_and_they_add_up_to_the_wall_time(tmp_path)
     assert (folder / "config.yaml").is_file() and (folder / "train").is_dir()
 
 
+def test_bench_oracle_times_its_choice_per_interval_and_per_candidate(tmp_path):
+    r = run_cli("bench", "--oracle", "--intervals", "1", "controller.mpc.N=12", "controller.mpc.n_u=8", "oracle.kappa=[0,0.4]",
+                "oracle.n_u=[4,8]", "oracle.draws=2", f"paths.runs_dir={tmp_path}")
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "bench").iterdir()
+    table = pd.read_csv(folder / "bench_oracle.csv").set_index("noise")
+    assert list(table.index) == ["clairvoyant", "sampled"] and (table.candidates == 4).all()
+    assert list(table.draws) == [1, 2] and (table.lookahead == 2).all() and (table.s_per_interval > 0).all()
+    assert (table.s_per_candidate_run * table.candidates * table.draws).to_numpy() == pytest.approx(table.s_per_interval.to_numpy())
+
+
 @pytest.mark.slow
 def test_bench_quality_meets_the_authors_loop_targets(tmp_path):
     """The whole check on the real Monteblanco line (about 1 min): the paper's W under sim=paper tracks

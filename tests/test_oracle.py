@@ -73,3 +73,47 @@ def test_a_one_pair_grid_is_the_static_snmpc_bit_for_bit(tmp_path):
     assert list(table.columns) == ["interval", "t_s", "s_m", "kappa", "n_u", "score", "chosen"]
     assert table.chosen.all() and (table.kappa == 0.4).all() and (table.n_u == 8).all()
     assert list(table.interval) == list(range(len(table))) and len(table) >= 3
+
+
+def test_eval_runs_the_oracle_and_gathers_its_choices(tmp_path):
+    """``asnmpc eval --controller asnmpc-oracle-sampled-e_lat``: the study's oracle.csv is its jobs' tables, each row
+    with its job's keys, one choice per interval."""
+    from cli_run import run_cli
+
+    r = run_cli("eval", "--track", "monteblanco-synth", "--seeds", "2", "--controller", "ssnmpc", "--controller", "asnmpc-oracle-sampled-e_lat",
+                *SHORT, "sim.duration_s=3", "sim.start_s=740", "oracle.kappa=[0,1]", "oracle.n_u=[8]", "oracle.draws=2",
+                f"paths.runs_dir={tmp_path}", timeout=600)
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "eval").iterdir()
+    table = pd.read_csv(folder / "oracle.csv")
+    jobs = sorted(folder.glob("jobs/asnmpc-oracle-sampled-e_lat__*/oracle.csv"))
+    assert len(jobs) == 2 and len(table) == sum(len(pd.read_csv(j)) for j in jobs)
+    assert list(table.columns[:4]) == ["controller", "scenario", "track", "seed"] and set(table.seed) == {0, 1}
+    assert (table.controller == "asnmpc-oracle-sampled-e_lat").all()
+    assert (table.groupby(["seed", "interval"]).chosen.sum() == 1).all()
+    runs = pd.read_csv(folder / "runs.csv")
+    assert set(runs.controller) == {"ssnmpc", "asnmpc-oracle-sampled-e_lat"}
+
+
+def test_the_ceiling_study_tables_the_oracle_against_the_default_and_the_best_static_pair(tmp_path):
+    from cli_run import run_cli
+
+    r = run_cli("ablate", "--study", "ceiling", "--quick", "sim.duration_s=3", "oracle.kappa=[0,1]", "oracle.n_u=[5,25]",
+                f"paths.runs_dir={tmp_path}", timeout=900)
+    assert r.returncode == 0, r.stderr
+    (folder,) = (tmp_path / "ablate").iterdir()
+    table = pd.read_csv(folder / "ceiling.csv", keep_default_na=False)
+    runs = pd.read_csv(folder / "runs.csv")
+    statics = {"ssnmpc-k0-n5", "ssnmpc-k0-n25", "ssnmpc-k1-n5", "ssnmpc-k1-n25"}
+    assert set(runs.controller) == {"ssnmpc", "asnmpc", "asnmpc-oracle-clairvoyant-reward", *statics}
+    assert set(runs.scenario) == {"accurate", "inaccurate"} and set(runs.track) == {"monteblanco"}
+    for scenario, rows in table.groupby("scenario"):
+        assert list(rows.role) == ["static default", "best static pair", "shipped both", "oracle"]
+        best = rows[rows.role == "best static pair"].controller.iloc[0]
+        here = runs[(runs.scenario == scenario) & runs.controller.isin(statics)]
+        feasible = here[here.infeasible_calls == here.infeasible_calls.min()]
+        assert best == feasible.loc[feasible.max_abs_e_lat_m.idxmin(), "controller"]  # the closest of the most feasible
+        assert rows[rows.role == "best static pair"]["gain over best static [%]"].iloc[0] == ""
+        oracle = rows[rows.role == "oracle"].iloc[0]
+        assert oracle["kappa picked"] and oracle["n_u picked"].startswith(("5: ", "25: "))
+    assert (folder / "oracle.csv").is_file()

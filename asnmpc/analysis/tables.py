@@ -37,6 +37,20 @@ def collect_runs(jobs_dir: Path) -> pd.DataFrame:
     return df[[*KEYS, *SUMMARY_KEYS, *extra]].sort_values(KEYS).reset_index(drop=True)
 
 
+def collect_oracle(jobs_dir: Path) -> pd.DataFrame:
+    """The oracle jobs' ``oracle.csv`` tables in one, each row with its job's controller, scenario, track and seed
+    (empty without an oracle job)."""
+    tables = []
+    for path in sorted(Path(jobs_dir).glob("*/oracle.csv")):
+        if (path.parent / "summary.json").is_file():
+            job = json.loads((path.parent / "summary.json").read_text())
+            tables.append(pd.read_csv(path).assign(**{k: job[k] for k in KEYS}))
+    if not tables:
+        return pd.DataFrame()
+    table = pd.concat(tables, ignore_index=True)
+    return table[[*KEYS, *[c for c in table.columns if c not in KEYS]]]
+
+
 def mean_ci(x: np.ndarray) -> tuple[float, float]:
     """Mean and the half-width of a t-based 95 % confidence interval (nan for one value)."""
     from scipy import stats

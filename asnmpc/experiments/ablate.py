@@ -13,11 +13,12 @@ from asnmpc.analysis.pareto import pareto_table
 from asnmpc.analysis.report import write_report
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError, check_choice
+from asnmpc.experiments.ceiling import run_ceiling
 from asnmpc.experiments.evaluate import evaluate, open_study, plan
 from asnmpc.experiments.jobs import parse_static, validate
 from asnmpc.experiments.static_grid import best_static, grid_controllers, grid_table
 
-STUDIES = ("paper", "static-grid")
+STUDIES = ("paper", "static-grid", "ceiling")
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,8 @@ def run_ablation(spec: AblationSpec, base: list[str], resume: Path | None, execu
     ``on_grid(name, folder)`` is told the tuned pair. Returns (folder, runs, summary, report path)."""
     doc = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(spec).items()}
     study = {**doc, "seeds": spec.seeds, "executor": executor}
+    if spec.study == "ceiling":  # its own controllers, scenarios and table (experiments/ceiling.py)
+        return run_ceiling({**study, "controllers": []}, base, spec.seeds, spec.quick, resume, executor, workers, address)
     resumed = open_study("ablate", base, study, "tracks", resume) if resume is not None else None  # checks only
     jobs = validate(spec.jobs(list(spec.controllers)), base)
     grid = validate(spec.grid_jobs(), base) if spec.study == "static-grid" else []

@@ -11,7 +11,7 @@ import pandas as pd
 from omegaconf import OmegaConf
 
 from asnmpc.atomic import write_text_atomic
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, read_json
 from asnmpc.rl.policy import LAYOUT
 from asnmpc.rl.records import MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau, steps_per_hour
 
@@ -99,7 +99,7 @@ def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: fl
     if "score" not in evals or evals.score.isna().all():
         raise UserError(f"{path}: no scored evaluation in it (expected the columns num_timesteps and score)")
     state = folder / "checkpoints" / "state.json"
-    checkpoint = int(json.loads(state.read_text())["num_timesteps"]) if state.is_file() else None
+    checkpoint = int(read_json(state, "num_timesteps")["num_timesteps"]) if state.is_file() else None
     p = plateau(evals, checkpoint, min_steps, window)
     best = evals[evals.num_timesteps == p.best_step].iloc[0]
     by_return = selected_by_return(folder)

@@ -201,3 +201,32 @@ def train_breakdown(cfg: AppConfig, node, rollouts: int, n_envs: int, folder) ->
     profile = TrainProfile()
     run_training(cfg, node, [], n_envs, show=False, say=lambda _: None, profile=profile)
     return pd.DataFrame(profile.table(), columns=TRAIN_COLUMNS), profile.steps_per_hour
+
+
+# What the oracle costs (``bench --oracle``): its choice timed at the first intervals of a run, per noise kind.
+ORACLE_COLUMNS = ["noise", "candidates", "draws", "lookahead", "intervals", "s_per_interval", "s_per_candidate_run"]
+
+
+def oracle_cost(cfg: AppConfig, intervals: int) -> pd.DataFrame:
+    """Seconds per interval of the oracle's choice, and per candidate and draw (one look-ahead of the loop), over
+    ``intervals`` intervals from the configured start, for the clairvoyant and the sampled noise."""
+    from asnmpc.experiments.env_factory import build_env, evaluation_config
+    from asnmpc.rl.oracle import Oracle
+
+    rows = []
+    for noise in ("clairvoyant", "sampled"):
+        c = evaluation_config(dataclasses.replace(cfg, oracle=dataclasses.replace(cfg.oracle, noise=noise)))
+        env = build_env(c)
+        oracle = Oracle(env, c.oracle, c.seed)
+        env.reset(seed=c.seed, options={"noise_seed": c.seed, "start_s": c.sim.start_s})
+        draws = c.oracle.draws if noise == "sampled" else 1
+        wall = 0.0
+        for _ in range(intervals):
+            t0 = time.perf_counter()
+            action, _ = oracle.choose()
+            wall += time.perf_counter() - t0
+            env.step(action)
+        n = len(c.oracle.grid)
+        rows.append({"noise": noise, "candidates": n, "draws": draws, "lookahead": c.oracle.lookahead, "intervals": intervals,
+                     "s_per_interval": wall / intervals, "s_per_candidate_run": wall / intervals / (n * draws)})
+    return pd.DataFrame(rows, columns=ORACLE_COLUMNS)

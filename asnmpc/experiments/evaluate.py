@@ -10,14 +10,14 @@ import pandas as pd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from asnmpc.atomic import write_atomic, write_text_atomic
-from asnmpc.errors import Interrupted, UserError
+from asnmpc.errors import Interrupted, UserError, read_json
 from asnmpc.analysis import plots
 from asnmpc.experiments.build import build_track, runs_root
 from asnmpc.experiments.config import compose_config, to_yaml
 from asnmpc.experiments.executor import check_executor, run_all
 from asnmpc.experiments.jobs import Job, run_job
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
-from asnmpc.analysis.tables import REFERENCE, collect_runs, recovery, summarize
+from asnmpc.analysis.tables import REFERENCE, collect_oracle, collect_runs, recovery, summarize
 from asnmpc.vehicle.ggv import Ggv
 
 PLAN = "plan.json"  # what a study runs (``open_study``)
@@ -81,13 +81,14 @@ def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, worke
             study = next((p for p in (folder, *folder.parents) if (p / PLAN).is_file()), None)
             if study is None:  # jobs run outside a study: nothing to resume
                 raise
-            command = json.loads((study / PLAN).read_text())["command"]
+            command = read_json(study / PLAN, "command")["command"]
             raise Interrupted(f"stopped with {done} of {len(jobs)} jobs finished in {folder}: run the rest with "
                               f"asnmpc {command} --resume {study} and the options it was started with") from None
 
 
 def write_tables(folder: Path, reference: str = REFERENCE) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """``runs.csv``, ``summary.csv`` (gains paired against ``reference``) and, with an ``-est`` controller, ``recovery.csv``."""
+    """``runs.csv``, ``summary.csv`` (gains paired against ``reference``), with an ``-est`` controller ``recovery.csv``, and
+    with an oracle ``oracle.csv`` (every oracle job's candidates and choices)."""
     runs = collect_runs(folder / "jobs")
     summary = summarize(runs, reference)
     write_atomic(folder / "runs.csv", lambda p: runs.to_csv(p, index=False))
@@ -95,6 +96,9 @@ def write_tables(folder: Path, reference: str = REFERENCE) -> tuple[pd.DataFrame
     rec = recovery(runs)
     if len(rec):
         write_atomic(folder / "recovery.csv", lambda p: rec.to_csv(p, index=False))
+    oracle = collect_oracle(folder / "jobs")
+    if len(oracle):
+        write_atomic(folder / "oracle.csv", lambda p: oracle.to_csv(p, index=False))
     return runs, summary
 
 
@@ -145,7 +149,7 @@ def open_study(command: str, base: list[str], spec: dict, label: str, resume: Pa
         if not (resume / PLAN).is_file():
             what = "does not exist" if not resume.exists() else f"has no {PLAN}"
             raise UserError(f"--resume {resume}: {what} (expected a folder that asnmpc {command} created)")
-        stored = json.loads((resume / PLAN).read_text())
+        stored = read_json(resume / PLAN, "command")
         if stored.get("command") != command:
             raise UserError(f"--resume {resume}: a folder of asnmpc {stored.get('command')}, not of asnmpc {command}")
         diff = sorted(k for k in set(stored) | set(plan_doc) if stored.get(k) != plan_doc.get(k))

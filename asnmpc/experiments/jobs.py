@@ -24,7 +24,7 @@ from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.scenarios import scenario_overrides
 from asnmpc.paths import group_options
 from asnmpc.rl.oracle import NOISES, OBJECTIVES, Oracle
-from asnmpc.rl.policy import LAYOUT, load_policy
+from asnmpc.rl.policy import LAYOUT, load_policy, read_layout
 from asnmpc.rl.spaces import ESTIMATE_FIELDS
 
 
@@ -137,7 +137,7 @@ def job_config(job: Job, base: list[str]):
             raise UserError(f"policy file {policy}: not found" + (" (no shipped agent yet: train one or pass --policy)" if job.policy is None else ""))
         if not layout_file.is_file():
             raise UserError(f"policy {policy}: no {LAYOUT} beside it")
-        layout = json.loads(layout_file.read_text())
+        layout = read_layout(layout_file)
         ov.append(f"adapt={layout['action']['mode']}")
         if {f["name"] for f in layout["observation"]} >= {name for name, _ in ESTIMATE_FIELDS}:  # an agent that observes the estimate
             ov += ["estimator=innovation", "rl.observe_estimate=true"]

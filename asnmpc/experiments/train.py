@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
-from asnmpc.errors import Interrupted, UserError, WorkerLost, check_choice
+from asnmpc.errors import Interrupted, UserError, WorkerLost, check_choice, read_json
 from asnmpc.experiments.agents import AGENTS_DIR, policy_files, shipped_policy
 from asnmpc.experiments.build import runs_root
 from asnmpc.experiments.config import AppConfig, load_config, to_yaml
@@ -109,7 +109,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         if total_steps is not None:
             cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, total_steps=total_steps))
         folder = resume
-        before = json.loads((folder / "train.json").read_text())["n_envs"]
+        before = read_json(folder / "train.json", "n_envs")["n_envs"]
         n_envs = before if n_envs is None else n_envs
     elif n_envs is None and executor == "ray":
         from asnmpc.rl.ray_vec_env import cluster_cpus
@@ -171,5 +171,5 @@ def _continue_hint(folder: Path) -> str:
     state = folder / "checkpoints" / "state.json"
     if not state.is_file():
         return f"it stopped before its first checkpoint: {folder} can be deleted and the training started again"
-    steps = json.loads(state.read_text())["num_timesteps"]
+    steps = read_json(state, "num_timesteps")["num_timesteps"]
     return f"continue it from its checkpoint at step {steps} with asnmpc train --resume {folder}"

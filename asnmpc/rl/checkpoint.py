@@ -22,6 +22,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
 from asnmpc.atomic import write_atomic, write_text_atomic
+from asnmpc.errors import UserError
 from asnmpc.rl.records import MONITOR_HEADER_LINES
 
 RESUME_ENTRY = "asnmpc_resume.json"  # an extra member of a checkpoint zip (SB3's loader reads only its own)
@@ -57,9 +58,14 @@ def set_rng_state(state: dict) -> None:
 
 
 def read_resume_state(path: Path) -> dict | None:
-    """The resume state saved in a checkpoint zip; None for a checkpoint written without one."""
-    with zipfile.ZipFile(path) as z:
-        return json.loads(z.read(RESUME_ENTRY)) if RESUME_ENTRY in z.namelist() else None
+    """The resume state saved in a checkpoint zip; None for a checkpoint written without one. A damaged zip is a
+    ``UserError`` that names it."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return json.loads(z.read(RESUME_ENTRY)) if RESUME_ENTRY in z.namelist() else None
+    except (zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError, KeyError, EOFError) as e:
+        raise UserError(f"checkpoint {path}: damaged ({e}); restore the run folder's checkpoint from a copy (git checkout for a committed "
+                        f"one), or resume from a shipped agent: asnmpc train --resume asnmpc/agents/<name>") from None
 
 
 def episode_seed(seed: int, num_timesteps: int) -> int:

@@ -6,13 +6,35 @@ import json
 from pathlib import Path
 
 from asnmpc.atomic import write_text_atomic
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, read_json
 
 LAYOUT = "layout.json"
 
 
 def write_layout(folder: Path, layout: dict) -> None:
     write_text_atomic(Path(folder) / LAYOUT, json.dumps(layout, indent=2))
+
+
+def read_layout(layout_file: Path) -> dict:
+    """A ``layout.json``, checked: a ``UserError`` naming the file when it is damaged or not a policy's layout."""
+    layout = read_json(layout_file, "action")
+    if not isinstance(layout["action"], dict) or not isinstance(layout.get("observation"), list):
+        raise UserError(f"{layout_file}: not a policy layout (expected 'action' and 'observation' as asnmpc train writes them)")
+    return layout
+
+
+def load_model(path: Path, what: str, **kwargs):
+    """SB3's PPO model in the zip ``path`` (``what``: a policy or a checkpoint, for the error): a ``UserError`` when
+    the file is not one (truncated, not a zip, another algorithm's)."""
+    import zipfile
+
+    from stable_baselines3 import PPO
+
+    try:
+        return PPO.load(str(path), device="cpu", **kwargs)
+    except (zipfile.BadZipFile, ValueError, KeyError, EOFError, RuntimeError, TypeError, AttributeError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise UserError(f"{what} {path}: not a readable PPO model ({first})") from None
 
 
 def check_layout(policy_file: Path, expected: dict, appended: bool = False) -> None:
@@ -25,10 +47,7 @@ def check_layout(policy_file: Path, expected: dict, appended: bool = False) -> N
     layout_file = policy_file.parent / LAYOUT
     if not layout_file.is_file():
         raise UserError(f"policy {policy_file}: no {LAYOUT} beside it (expected the layout the policy was trained with)")
-    try:
-        got = json.loads(layout_file.read_text())
-    except json.JSONDecodeError as e:
-        raise UserError(f"{layout_file}: not valid JSON ({e})") from None
+    got = read_layout(layout_file)
     if appended and isinstance(got.get("observation"), list) and got["observation"] == expected["observation"][:len(got["observation"])]:
         got = {**got, "observation": expected["observation"]}
     action = expected.get("action") or {}
@@ -49,10 +68,8 @@ def check_layout(policy_file: Path, expected: dict, appended: bool = False) -> N
 def load_policy(policy_file: Path, expected_layout: dict, appended: bool = False):
     """The PPO model in ``policy_file`` after checking its layout (no environment attached); ``appended`` as
     for ``check_layout``."""
-    from stable_baselines3 import PPO
-
     check_layout(policy_file, expected_layout, appended)
-    return PPO.load(str(policy_file), device="cpu")
+    return load_model(policy_file, "policy file")
 
 
 def widened_params(model, n_extra: int, n_extra_logits: int = 0) -> dict:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import json
 import os
 import time
 from collections.abc import Callable
@@ -25,7 +24,8 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, read_json
+from asnmpc.rl.policy import load_model
 from asnmpc.rl.profile import RolloutClock, TimedCallback, TimedEnv, TimedVecEnv, TrainProfile
 from asnmpc.rl.checkpoint import AtomicCheckpoint, FreshEpisodes, read_resume_state, rewind_logs, save_model_atomic, set_rng_state
 from asnmpc.rl.selection import SeededEval, SelectionScore
@@ -86,11 +86,11 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
                 os.replace(kept, monitor)
             vec.results_writer = ResultsWriter(str(folder / "monitor"), override_existing=False)
             if state is None and (folder / "logs" / "progress.csv").is_file():
-                steps = json.loads((folder / "checkpoints" / "state.json").read_text())["num_timesteps"]
+                steps = read_json(folder / "checkpoints" / "state.json", "num_timesteps")["num_timesteps"]
                 os.replace(folder / "logs" / "progress.csv", folder / "logs" / f"progress.before-{steps}.csv")
         vec.seed(seed)
         if resuming:
-            model = PPO.load(str(last), env=vec, device="cpu")
+            model = load_model(last, "checkpoint", env=vec)
         else:
             model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
             if init_params is not None:

@@ -11,6 +11,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import EvalCallback
 
 from asnmpc.atomic import write_text_atomic
+from asnmpc.errors import read_json
 from asnmpc.rl.checkpoint import save_model_atomic
 from asnmpc.rl.records import append_eval_row
 
@@ -67,7 +68,7 @@ class SeededEval(EvalCallback):
         self.folder, self.seed, self.score, self.best_name, self.between_steps = folder, seed, score, best_name, between_steps
         self.keep_evaluated = keep_evaluated
         state = folder / "eval.json"
-        self.best_score = float(json.loads(state.read_text())["best_score"]) if state.is_file() else float("inf")
+        self.best_score = float(read_json(state, "best_score")["best_score"]) if state.is_file() else float("inf")
         self._running: dict[int, tuple[float, int, int]] = {}  # worker -> its episode so far: max |e_lat|, violated, infeasible
         self._episodes: list[tuple[float, bool, int, int]] = []  # max |e_lat| (m), early stop, violated, infeasible intervals
 
