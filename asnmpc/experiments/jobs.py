@@ -192,8 +192,7 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
     else:
         cfg = evaluation_config(cfg)
         env = build_env(cfg)
-        if is_oracle(job.controller):
-            check_oracle(cfg)
+        if is_oracle(job.controller):  # checked by ``validate`` before any job runs
             oracle = Oracle(env, cfg.oracle, cfg.seed)
 
             def act(_obs):
@@ -201,8 +200,8 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
                 s_m = float(env.loop.ref.s[0]) % env.track.length  # where the interval starts
                 interval = len(oracle_rows) // len(scores)
                 for kappa, n_u, score in scores:
-                    chosen = bool((Oracle.action(kappa, n_u) == action).all())
-                    oracle_rows.append([interval, env.loop.k * cfg.sim.dt, s_m, kappa, n_u, score, chosen])
+                    picked = bool((Oracle.action(kappa, n_u) == action).all())
+                    oracle_rows.append([interval, env.loop.k * cfg.sim.dt, s_m, kappa, n_u, score, picked])
                 return action
         else:
             model = load_policy(policy, env.layout()) if policy is not None else None
