@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from asnmpc.errors import Interrupted, UserError
+from asnmpc.errors import FULL, Interrupted, UserError, check_choice, disk_full
 from asnmpc.experiments.controllers import ABLATION_DEFAULTS, CONTROLLERS, ORACLE_PATTERN, SCHEDULED_PATTERN, STATIC_PATTERN
 from asnmpc.signals import interrupt_on_sigterm
 from asnmpc.threads import pin_blas_env
@@ -153,8 +153,11 @@ def agents_status(
     window: float = typer.Option(0.25, help="The stopping rule's window: the share of the last steps in which no evaluation beat the best."),
 ) -> None:
     """How a training stands: its checkpoint, its best evaluation, and whether it has plateaued (the agents issue's rule)."""
-    from asnmpc.experiments.agents import plateau_verdict, training_status
+    from asnmpc.experiments.agents import dagger_status, plateau_verdict, training_status
 
+    if (record := dagger_status(folder)) is not None:
+        console.print(_table(f"training: {folder}", [{"item": k, "value": v} for k, v in record.items()]))
+        return
     p, record = training_status(folder, min_steps, window)
     console.print(_table(f"training: {folder}", [{"item": k, "value": v} for k, v in record.items()]))
     console.print(plateau_verdict(folder, p, window))
@@ -354,12 +357,16 @@ def ablate(
 @app.command()
 def train(
     adapt: Optional[str] = typer.Option(None, help="What the agent adapts: both, kappa, uph."),
+    algo: Optional[str] = typer.Option(None, help="How it learns: ppo (default) or dagger (imitating the oracle, both only; algo.* "
+                                       "sets its rounds, oracle.* the teacher)."),
     track: Optional[str] = typer.Option(None, help="Training track (default: monteblanco)."),
     steps: Optional[int] = typer.Option(None, help="Total environment steps (ppo.total_steps)."),
     n_envs: Optional[int] = typer.Option(None, help="Parallel environments, one solver thread each "
                                          "(default: one per core, with --executor ray one per CPU of the cluster; a resumed run keeps its own unless given)."),
     seed: Optional[int] = typer.Option(None, help="Training seed."),
     resume: Optional[Path] = typer.Option(None, help="Continue this training run folder from its last checkpoint."),
+    from_: str = typer.Option("last", "--from", help="With --resume: the checkpoint to continue from, last (checkpoints/last.zip) or "
+                              "previous (the one saved before it, for a damaged last.zip)."),
     executor: str = typer.Option("local", help="Where the environment workers run: local (forked processes) or ray (Ray actors)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address with --executor ray (default: start a local Ray)."),
     overrides: Optional[list[str]] = OverridesArg,
@@ -368,14 +375,25 @@ def train(
     from asnmpc.experiments.config import check_effective
     from asnmpc.experiments.env_factory import rl_overrides
     from asnmpc.experiments.train import run_training
+    from asnmpc.rl.checkpoint import CHECKPOINTS
 
+    check_choice("--from", from_, CHECKPOINTS)
+    if from_ != "last" and resume is None:
+        raise UserError(f"--from {from_}: expected with --resume RUN (the run folder whose checkpoint to continue from)")
     extra = [f"seed={seed}"] if seed is not None else []
     extra += [f"ppo.total_steps={steps}"] if steps is not None else []
-    cfg, node, ov = _compose({"track": track, "adapt": adapt}, rl_overrides([*extra, *(overrides or [])]))
+    cfg, node, ov = _compose({"track": track, "adapt": adapt, "algo": algo}, rl_overrides([*extra, *(overrides or [])]))
     check_effective(cfg, list(overrides or []), "train")
-    folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print, executor=executor, address=address)
+    folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print, executor=executor, address=address,
+                          resume_from=from_)
     from asnmpc.experiments.agents import plateau_verdict, policy_files, training_status
 
+    if cfg.algo.name == "dagger" or (resume is not None and (folder / "dagger.csv").is_file()):
+        import pandas as pd
+
+        console.print(_table("DAgger: one row per fit", pd.read_csv(folder / "dagger.csv").to_dict("records")))
+        console.print(f"policy: {folder / 'policy.zip'}; data set: {folder / 'dataset.parquet'}; run folder: {folder}")
+        return
     best, final = policy_files(folder)
     console.print(f"policy: {folder / final} (best: {folder / best}); run folder: {folder}")
     if (folder / "eval.csv").is_file():
@@ -586,12 +604,17 @@ def _bench_estimator(seeds: int, workers: Optional[int], out: Optional[Path], ov
 
 
 def main() -> None:
-    """Entry point: a user's mistake is one line on stderr and exit code 2; a stopped training or study (Ctrl-C,
-    SIGTERM) says how to continue it and exits 130."""
+    """Entry point: a user's mistake or a full disk is one line on stderr and exit code 2; a stopped training or study
+    (Ctrl-C, SIGTERM) says how to continue it and exits 130."""
     pin_blas_env()  # before numpy is imported by any command
     interrupt_on_sigterm()
     try:
-        app()
+        try:
+            app()
+        except OSError as e:  # a file written outside asnmpc.atomic (a library's log) on a full disk
+            if e.errno not in FULL:
+                raise
+            raise disk_full(e.filename, e) from None
     except UserError as e:
         err_console.print(f"error: {e}", markup=False, highlight=False, soft_wrap=True)
         sys.exit(2)

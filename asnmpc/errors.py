@@ -3,7 +3,9 @@ the JSON files the tool writes and reads back, where a damaged one is such a lin
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +17,20 @@ class UserError(Exception):
 class WorkerLost(UserError):
     """An environment worker died (its process killed, its node lost): the training stops with one line that
     says where it can be resumed from."""
+
+
+FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)  # no space left, the quota, the file-size limit
+
+
+class DiskFull(UserError):
+    """A file could not be written because the disk, the quota or the file-size limit is full: not the user's mistake,
+    but theirs to fix, so it ends the command as one line; the file that was there before is kept."""
+
+
+def disk_full(path: Path | str | None, error: OSError) -> DiskFull:
+    """The ``DiskFull`` for ``error`` (one of ``FULL``) while writing ``path``."""
+    return DiskFull(f"{path or 'a file'}: not written ({os.strerror(error.errno)}); any earlier "
+                    f"version of it is intact: free space, then run the command again (train, eval and ablate: with --resume)")
 
 
 class Interrupted(Exception):

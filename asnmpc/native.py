@@ -4,7 +4,9 @@ and cache the shared library.
 The cache key hashes the source (or the serialised function and the casadi version), the compiler flags and, for
 ``-march=native``, the CPU; a function that calls compiled externals (``control.solver.batch``) links their cached
 object files, and its key names them. A library is compiled into a temporary file beside its final name and
-renamed into place, so two processes that build at once both end with a whole library. Without a compiler (or
+renamed into place, so two processes that build at once both end with a whole library; its SHA-256 digest is written
+beside it (``.sha256``), and a cached library that does not match its digest (truncated, replaced) is built again,
+never loaded. Without a compiler (or
 with compilation off) the caller runs its interpreted fallback (same results, slower); a warning says so once.
 ``NativeBuild`` carries the cache, the flags and the switch to the parts of the closed loop that compile.
 """
@@ -23,6 +25,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from asnmpc.atomic import write_text_atomic
 from asnmpc.host import cpu_identity
 
 log = logging.getLogger(__name__)
@@ -77,7 +80,7 @@ def _library(name: str, key: str, write_sources, cache_dir: Path, flags: list[st
     cache_dir.mkdir(parents=True, exist_ok=True)
     lib = cache_dir / f"{name}_{key}.so"
     build_s = 0.0
-    if not lib.exists() or (keep_object and not object_file(lib).exists()):
+    if not intact(lib) or (keep_object and not object_file(lib).exists()):
         t0 = time.perf_counter()
         try:
             _build(write_sources, lib, cc, flags, keep_object)
@@ -86,6 +89,21 @@ def _library(name: str, key: str, write_sources, cache_dir: Path, flags: list[st
             return None, 0.0
         build_s = time.perf_counter() - t0
     return lib, build_s
+
+
+def _seal(lib: Path) -> Path:
+    return lib.with_suffix(".sha256")
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def intact(lib: Path) -> bool:
+    """Whether the cached library ``lib`` is the one built here: its digest is the one written beside it at build time
+    (a truncated or replaced file, or one cached without a digest, is not)."""
+    seal = _seal(lib)
+    return lib.is_file() and seal.is_file() and seal.read_text().strip() == _digest(lib)
 
 
 def _build(write_sources, lib: Path, cc: str, flags: list[str], keep_object: bool = False) -> None:
@@ -100,6 +118,7 @@ def _build(write_sources, lib: Path, cc: str, flags: list[str], keep_object: boo
             os.replace(obj, object_file(lib))
         else:
             subprocess.run([cc, *flags, "-fPIC", "-shared", *sources, "-o", out.name, "-lm"], **run)
+        write_text_atomic(_seal(lib), _digest(out))  # the digest first: a library never sits beside a stale one
         os.replace(out, lib)
 
 

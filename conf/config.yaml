@@ -10,6 +10,7 @@ defaults:
   - controller: baseline
   - adapt: both
   - ppo: default
+  - algo: ppo   # or dagger: imitate the oracle (conf/algo)
   - kappa_schedule: none   # or a hand placement of kappa along the track (conf/kappa_schedule)
   - scenario: null   # a named noise + assumption pair (conf/scenario), e.g. scenario=inaccurate
   - _self_

@@ -6,6 +6,7 @@ import pytest
 from cli_run import run_cli
 
 from asnmpc.analysis.tables import paired_bootstrap, summarize, verdict
+from asnmpc.errors import UserError
 from asnmpc.sim.metrics import summarize as run_summary
 
 FAST = ["sim.duration_s=4"]
@@ -237,6 +238,10 @@ def test_a_policy_bound_to_one_controller_pairs_it_with_a_shipped_agent(tmp_path
     jobs = plan(["asnmpc", "asnmpc-robust", "ssnmpc"], ["accurate"], ["oval"], 1, policy_bindings(["asnmpc-robust=x.zip"], ["asnmpc", "asnmpc-robust"]))
     assert [j.policy for j in jobs] == [None, "x.zip", None]
     assert [j.policy for j in plan(["asnmpc", "ssnmpc"], ["accurate"], ["oval"], 1, "y.zip")] == ["y.zip", None]
+    oracles = ["asnmpc-oracle", "asnmpc-oracle-sampled-e_lat"]  # the oracle runs no policy
+    assert [j.policy for j in plan(["asnmpc", *oracles], ["accurate"], ["oval"], 1, "y.zip")] == ["y.zip", None, None]
+    with pytest.raises(UserError, match="asnmpc-oracle=x.zip"):
+        policy_bindings(["asnmpc-oracle=x.zip"], ["asnmpc", "asnmpc-oracle"])
     bad = run_cli(*args[:-2], "--policy", "asnmpc-kappa=x.zip", f"paths.runs_dir={tmp_path / 'bad'}")
     assert bad.returncode == 2 and "--policy" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()
 

@@ -117,3 +117,4 @@ def test_the_ceiling_study_tables_the_oracle_against_the_default_and_the_best_st
         oracle = rows[rows.role == "oracle"].iloc[0]
         assert oracle["kappa picked"] and oracle["n_u picked"].startswith(("5: ", "25: "))
     assert (folder / "oracle.csv").is_file()
+    assert {p.name for p in (folder / "plots").iterdir()} >= {f"{s}_monteblanco_decisions.png" for s in ("accurate", "inaccurate")}

@@ -41,6 +41,7 @@ def _train(folder: Path, executor: str):
     return train(folder, functools.partial(build_env, cfg), 2, 32, ppo_kwargs(cfg), 7, 16, 0, show=False, executor=executor)
 
 
+@pytest.mark.ray  # about 1.5-3 min on 2 cores, most of it Ray's start-up: run with -m ray
 def test_ray_workers_give_the_local_rollouts_and_policy(tmp_path, local_ray):
     local, remote = _train(tmp_path / "local", "local"), _train(tmp_path / "ray", "ray")
     a, b = local.rollout_buffer, remote.rollout_buffer

@@ -161,17 +161,25 @@ def pareto(table: pd.DataFrame, path: Path, title: str | None = None) -> Path:
     return _save(fig, path)
 
 
+def _log(path: Path, columns: list[str], **read) -> pd.DataFrame | None:
+    """The training log ``path`` with ``columns``, or None where it is missing or damaged (the curve goes without it:
+    the command that reads the log reports the damage)."""
+    try:
+        log = pd.read_csv(path, **read)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
+        return None
+    return log if all(c in log for c in columns) else None
+
+
 def learning_curve(folder: Path, path: Path) -> Path:
     """Episode rewards (rolling mean) and the fixed-seed evaluation return over training steps; below them,
     where ``eval.csv`` has them, the evaluation's violated and infeasible intervals per episode and its score."""
-    ev = folder / "eval.csv"
-    e = pd.read_csv(ev) if ev.is_file() else None
+    e = _log(folder / "eval.csv", ["num_timesteps", "eval_return"])
     counts = e is not None and "violated_intervals" in e
     fig, axes = plt.subplots(2 if counts else 1, 1, figsize=(8, 7 if counts else 4), sharex=True, squeeze=False)
     ax = axes[0, 0]
-    monitor = folder / "monitor.monitor.csv"
-    if monitor.is_file():
-        m = pd.read_csv(monitor, skiprows=1)
+    m = _log(folder / "monitor.monitor.csv", ["l", "r"], skiprows=1)
+    if m is not None:
         if len(m):
             steps = m["l"].cumsum()
             ax.plot(steps, m["r"], ".", ms=2, alpha=0.3, color="tab:blue", label="episode return")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, read_json
 from asnmpc.sim.metrics import SUMMARY_KEYS
 
 KEYS = ["controller", "scenario", "track", "seed"]
@@ -17,6 +16,7 @@ METRICS = [k for k in SUMMARY_KEYS if k not in ("stop_reason", "lap_completed", 
 # The run's sum of the paper's interval reward (Eq. 6, what the agent is trained on), for the runs through the
 # RL environment (every SNMPC); absent for the NMPC.
 RETURN = "episode_return"
+ORACLE_COLUMNS = ["interval", "t_s", "s_m", "kappa", "n_u", "score", "chosen"]  # an oracle job's oracle.csv
 
 
 def finished_jobs(folder: Path) -> list[Path]:
@@ -27,9 +27,23 @@ def finished_jobs(folder: Path) -> list[Path]:
     return jobs
 
 
+REDO = "delete that job's folder and finish the study with --resume (and the options it was started with) to run it again"
+
+
+def job_summary(path: Path) -> dict:
+    """A job's ``summary.json``; a damaged one is a ``UserError`` that names it and says how to run the job again."""
+    try:
+        summary = read_json(path, "controller")
+    except UserError as e:
+        raise UserError(f"{e}; {REDO}") from None
+    if missing := [k for k in KEYS if k not in summary]:
+        raise UserError(f"{path}: damaged, without {', '.join(missing)}; {REDO}")
+    return summary
+
+
 def collect_runs(jobs_dir: Path) -> pd.DataFrame:
     """One row per finished job: controller, scenario, track, seed, then the summary keys."""
-    rows = [json.loads(p.read_text()) for p in sorted(Path(jobs_dir).glob("*/summary.json"))]
+    rows = [job_summary(p) for p in sorted(Path(jobs_dir).glob("*/summary.json"))]
     if not rows:
         return pd.DataFrame(columns=[*KEYS, *SUMMARY_KEYS])
     df = pd.DataFrame(rows)
@@ -43,8 +57,14 @@ def collect_oracle(jobs_dir: Path) -> pd.DataFrame:
     tables = []
     for path in sorted(Path(jobs_dir).glob("*/oracle.csv")):
         if (path.parent / "summary.json").is_file():
-            job = json.loads((path.parent / "summary.json").read_text())
-            tables.append(pd.read_csv(path).assign(**{k: job[k] for k in KEYS}))
+            job = job_summary(path.parent / "summary.json")
+            try:
+                table = pd.read_csv(path)
+            except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
+                raise UserError(f"{path}: damaged, not a CSV table ({str(e).splitlines()[0]}); {REDO}") from None
+            if missing := [c for c in ORACLE_COLUMNS if c not in table.columns]:
+                raise UserError(f"{path}: damaged, without the columns {', '.join(missing)}; {REDO}")
+            tables.append(table.assign(**{k: job[k] for k in KEYS}))
     if not tables:
         return pd.DataFrame()
     table = pd.concat(tables, ignore_index=True)

@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError, read_json
-from asnmpc.rl.policy import LAYOUT
+from asnmpc.rl.policy import LAYOUT, load_model
 from asnmpc.rl.records import MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau, steps_per_hour
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
@@ -55,6 +55,8 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = Fals
     policy = run / "best.zip" if (run / "best.zip").is_file() and not final else run / "policy.zip"
     if not policy.is_file():
         raise UserError(f"{run}: no {'final policy.zip' if final else 'best.zip or policy.zip'} to ship")
+    for what, path in (("policy", policy), ("checkpoint", run / "checkpoints" / "last.zip")):
+        load_model(path, what)  # a damaged file is not shipped
     dest = Path(agents_dir) / name
     tmp = dest.parent / f".{name}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -83,6 +85,25 @@ def selected_by_return(folder: Path) -> bool:
 def score_text(score: float, by_return: bool) -> str:
     """An evaluation's score as a user reads it: the mean return, or the score in metres."""
     return f"mean return {-score:.3f}" if by_return else f"score {score:.3f} m"
+
+
+def dagger_status(folder: Path) -> dict | None:
+    """Where a DAgger run (``train --algo dagger``) stands: its rounds, labels and last fit; None for another run."""
+    folder = Path(folder)
+    if not (folder / "dagger.csv").is_file() and not (folder / "checkpoints" / "dagger.json").is_file():
+        return None
+    cfg = OmegaConf.load(folder / "config.yaml") if (folder / "config.yaml").is_file() else OmegaConf.create({})
+    rounds, episodes = OmegaConf.select(cfg, "algo.iterations"), OmegaConf.select(cfg, "algo.episodes")
+    at = read_json(folder / "checkpoints" / "dagger.json", "iteration") if (folder / "checkpoints" / "dagger.json").is_file() else {}
+    fits = pd.read_csv(folder / "dagger.csv") if (folder / "dagger.csv").is_file() else pd.DataFrame()
+    record = {"algorithm": "dagger", "rounds fitted": f"{len(fits)} of {rounds}",
+              "episodes of the current round": f"{at.get('episode', 0)} of {episodes}" if len(fits) < (rounds or 0) else "done",
+              "labels": int(fits.labels.iloc[-1]) if len(fits) else 0}
+    if len(fits):
+        last = fits.iloc[-1]
+        record |= {"last fit: loss (nats per label)": f"{last.loss_nats:.3f}",
+                   "last fit: labels the policy reproduces": f"{last.agreement:.1%}"}
+    return record
 
 
 def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: float = PLATEAU_WINDOW) -> tuple[Plateau, dict]:

@@ -8,12 +8,14 @@ from pathlib import Path
 
 import pandas as pd
 
+from asnmpc.analysis import plots
 from asnmpc.analysis.tables import summarize, with_interval
 from asnmpc.atomic import write_atomic
+from asnmpc.experiments.build import build_track
 from asnmpc.experiments.config import compose_config
 from asnmpc.experiments.controllers import ORACLE
 from asnmpc.experiments.evaluate import evaluate, open_study, plan
-from asnmpc.experiments.jobs import static_name, validate
+from asnmpc.experiments.jobs import Job, static_name, validate
 from asnmpc.experiments.static_grid import best_static, grid_table
 from asnmpc.rl.oracle import NOISES, OBJECTIVES, OracleSettings
 
@@ -67,6 +69,32 @@ def ceiling_table(runs: pd.DataFrame, oracle: pd.DataFrame, grid: list[tuple[flo
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
+def draw_decisions(folder: Path, runs: pd.DataFrame, base: list[str], oracles: list[str] = ORACLES) -> list[Path]:
+    """Per scenario, the kappa and T_u that the shipped ``both`` and each oracle applied along the lap at the lowest
+    seed (as the paper's Fig. 1 shows the agent's), from the jobs' logs; a job whose log is not there is left out."""
+    cfg, _ = compose_config([f"track.name={TRACK}", *base])
+    track, out = build_track(cfg), []
+    (folder / "plots").mkdir(exist_ok=True)
+    for scenario in SCENARIOS:
+        here = runs[(runs.scenario == scenario) & (runs.track == TRACK)]
+        if not len(here):
+            continue
+        seed = int(here.seed.min())
+        logs = {}
+        for name in ("asnmpc", *oracles):
+            log = folder / "jobs" / Job(name, scenario, TRACK, seed).key / "log.parquet"
+            if log.is_file():
+                logs[name] = pd.read_parquet(log, columns=["x_pos", "y_pos", "kappa", "n_u"])
+        if logs:
+            out.append(plots.parameters(logs, track, cfg.controller.mpc.Ts, folder / "plots" / f"{scenario}_{TRACK}_decisions.png"))
+    return out
+
+
+def _cost_rank(controller: str) -> int:
+    """0 for a static controller or the agent, 1 for the clairvoyant oracle, 2 for the sampled one (four times as dear)."""
+    return 0 if not controller.startswith(ORACLE) else 2 if "-sampled-" in controller else 1
+
+
 def run_ceiling(study: dict, base: list[str], seeds: int, quick: bool, resume, executor: str, workers: int | None,
                 address: str | None) -> tuple[Path, pd.DataFrame, pd.DataFrame, Path]:
     """Validate, open (or resume) the folder, run the jobs, write ``ceiling.csv``. ``quick``: one seed and the
@@ -74,9 +102,11 @@ def run_ceiling(study: dict, base: list[str], seeds: int, quick: bool, resume, e
     cfg, _ = compose_config(base)
     oracles = [f"{ORACLE}-clairvoyant-reward"] if quick else ORACLES
     jobs = validate(plan(ceiling_controllers(cfg.oracle, oracles), SCENARIOS, [TRACK], 1 if quick else seeds, None), base)
+    jobs.sort(key=lambda j: _cost_rank(j.controller))  # a stopped study has the cheap rows of both scenarios first
     folder = open_study("ablate", base, study, TRACK, resume)
     runs, summary = evaluate(jobs, base, folder, executor, workers, address)
     chosen = pd.read_csv(folder / "oracle.csv") if (folder / "oracle.csv").is_file() else pd.DataFrame()
     table = ceiling_table(runs, chosen, cfg.oracle.grid, oracles)
     write_atomic(folder / "ceiling.csv", lambda p: table.to_csv(p, index=False))
+    draw_decisions(folder, runs, base, oracles)
     return folder, runs, summary, folder / "ceiling.csv"

@@ -23,6 +23,7 @@ from asnmpc.control.settings import MpcSettings
 from asnmpc.errors import UserError
 from asnmpc.rl.env import EnvSettings
 from asnmpc.rl.oracle import OracleSettings
+from asnmpc.rl.imitation import DaggerSettings
 from asnmpc.paths import CONF_DIR
 from asnmpc.sim.sigma_estimator import EstimatorSettings
 from asnmpc.sim.simulator import SimSettings
@@ -132,6 +133,15 @@ class PpoConfig:
 
 
 @dataclass
+class AlgoConfig(DaggerSettings):
+    """How ``asnmpc train`` learns (the ``algo`` group): ``ppo`` (with the ``ppo`` group's settings) or ``dagger``, the
+    imitation of the oracle (``oracle.*`` its grid, noise and objective) for the ``both`` agent, with the rounds and
+    the fit of ``DaggerSettings`` (``rl/imitation.py``)."""
+
+    name: str = "ppo"
+
+
+@dataclass
 class PathsConfig:
     """Output and data folders; empty means the default (``runs/`` in the repo, the user data folder)."""
 
@@ -151,6 +161,7 @@ class AppConfig:
     adapt: AdaptConfig = field(default_factory=AdaptConfig)
     rl: EnvSettings = field(default_factory=EnvSettings)
     ppo: PpoConfig = field(default_factory=PpoConfig)
+    algo: AlgoConfig = field(default_factory=AlgoConfig)
     oracle: OracleSettings = field(default_factory=OracleSettings)  # the asnmpc-oracle controller's grid and scores
     paths: PathsConfig = field(default_factory=PathsConfig)
     seed: int = 0

@@ -9,13 +9,13 @@ from pathlib import Path
 import pandas as pd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from asnmpc.atomic import write_atomic, write_text_atomic
-from asnmpc.errors import Interrupted, UserError, read_json
+from asnmpc.atomic import remove_partials, write_atomic, write_text_atomic
+from asnmpc.errors import Interrupted, UserError, WorkerLost, read_json
 from asnmpc.analysis import plots
 from asnmpc.experiments.build import build_track, runs_root
 from asnmpc.experiments.config import compose_config, to_yaml
 from asnmpc.experiments.executor import check_executor, run_all
-from asnmpc.experiments.jobs import Job, run_job
+from asnmpc.experiments.jobs import Job, is_oracle, run_job
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
 from asnmpc.analysis.tables import REFERENCE, collect_oracle, collect_runs, recovery, summarize
 from asnmpc.vehicle.ggv import Ggv
@@ -34,11 +34,16 @@ def seed_range(seeds: int, first_seed: int = 0) -> list[int]:
 
 def plan(controllers: list[str], scenarios: list[str], tracks: list[str], seeds: int, policy: str | dict[str, str] | None,
          first_seed: int = 0) -> list[Job]:
-    """The jobs, the ``seed_range`` innermost. ``policy`` replaces the shipped agent: one file for every
-    ``asnmpc*`` controller, or a file per controller name (``policy_bindings``)."""
+    """The jobs, the ``seed_range`` innermost. ``policy`` replaces the shipped agent: one file for every agent
+    controller (``asnmpc*``, not the oracle, which runs no policy), or a file per controller name (``policy_bindings``)."""
     seed_list = seed_range(seeds, first_seed)
-    bound = policy if isinstance(policy, dict) else {c: policy for c in controllers if policy and c.startswith("asnmpc")}
+    bound = policy if isinstance(policy, dict) else {c: policy for c in controllers if policy and is_agent(c)}
     return [Job(c, sc, tr, s, bound.get(c)) for tr in tracks for sc in scenarios for c in controllers for s in seed_list]
+
+
+def is_agent(name: str) -> bool:
+    """Whether controller ``name`` runs a policy: an ``asnmpc*`` controller other than the oracle."""
+    return name.startswith("asnmpc") and not is_oracle(name)
 
 
 def policy_bindings(entries: list[str], controllers: list[str]) -> str | dict[str, str] | None:
@@ -51,9 +56,9 @@ def policy_bindings(entries: list[str], controllers: list[str]) -> str | dict[st
     bound: dict[str, str] = {}
     for entry in entries:
         name, sep, path = entry.partition("=")
-        if not sep or name not in controllers or not name.startswith("asnmpc") or not path:
-            raise UserError(f"--policy {entry}: expected CONTROLLER=FILE with an asnmpc controller of --controller "
-                            f"({', '.join(c for c in controllers if c.startswith('asnmpc')) or 'none given'}), or one FILE for all")
+        if not sep or name not in controllers or not is_agent(name) or not path:
+            raise UserError(f"--policy {entry}: expected CONTROLLER=FILE with an agent controller of --controller "
+                            f"({', '.join(c for c in controllers if is_agent(c)) or 'none given'}), or one FILE for all")
         if name in bound:
             raise UserError(f"--policy {entry}: a second policy for {name}")
         bound[name] = path
@@ -76,14 +81,20 @@ def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, worke
         try:
             for _ in run_all(_run, args, executor, workers, address):
                 bar.advance(task)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, WorkerLost) as e:
             done = sum((folder / "jobs" / j.key / "summary.json").is_file() for j in jobs)
             study = next((p for p in (folder, *folder.parents) if (p / PLAN).is_file()), None)
             if study is None:  # jobs run outside a study: nothing to resume
                 raise
             command = read_json(study / PLAN, "command")["command"]
-            raise Interrupted(f"stopped with {done} of {len(jobs)} jobs finished in {folder}: run the rest with "
-                              f"asnmpc {command} --resume {study} and the options it was started with") from None
+            rest = (f"{done} of {len(jobs)} jobs finished in {folder}: run the rest with asnmpc {command} --resume {study} "
+                    f"and the options it was started with")
+            if isinstance(e, WorkerLost):
+                raise WorkerLost(f"{e}; {rest}") from None
+            raise Interrupted(f"stopped with {rest}") from None
+        finally:  # the workers have stopped: what a killed one was writing goes
+            for j in pending:
+                remove_partials(folder / "jobs" / j.key)
 
 
 def write_tables(folder: Path, reference: str = REFERENCE) -> tuple[pd.DataFrame, pd.DataFrame]:

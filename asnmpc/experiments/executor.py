@@ -9,9 +9,10 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 
 from asnmpc.cluster import connect_ray
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, WorkerLost
 from asnmpc.signals import leave_signals_to_parent, stop_children
 from asnmpc.threads import single_thread
 
@@ -24,7 +25,8 @@ def check_executor(executor: str) -> None:
 
 
 def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", workers: int | None = None, address: str | None = None) -> Iterator:
-    """Yield ``fn(*a)`` for each ``a`` in ``args`` as the jobs finish."""
+    """Yield ``fn(*a)`` for each ``a`` in ``args`` as the jobs finish. Whatever ends it early (a job's error, Ctrl-C,
+    a worker that died: ``WorkerLost``), the local pool's running jobs end with their workers and the others never start."""
     args = list(args)
     if not args:
         return
@@ -39,9 +41,11 @@ def run_all(fn: Callable, args: Iterable[tuple], executor: str = "local", worker
             try:
                 for f in as_completed(futures):
                     yield f.result()
-            except KeyboardInterrupt:  # the running jobs end now, the others never start
+            except BaseException as e:
                 stop_children()
                 pool.shutdown(cancel_futures=True)
+                if isinstance(e, BrokenProcessPool):
+                    raise WorkerLost("a job's worker process died (killed, or out of memory)") from None
                 raise
     elif executor == "ray":
         ray = connect_ray(address)

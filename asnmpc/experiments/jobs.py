@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from asnmpc.analysis.tables import ORACLE_COLUMNS
 from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.agents import shipped_policy
@@ -177,7 +178,6 @@ def check_oracle(cfg: AppConfig) -> None:
     cfg.oracle.check(cfg.controller.mpc.N)
 
 
-ORACLE_COLUMNS = ["interval", "t_s", "s_m", "kappa", "n_u", "score", "chosen"]
 
 
 def run_job(job: Job, base: list[str], folder: Path) -> dict:

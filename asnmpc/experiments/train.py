@@ -18,12 +18,16 @@ from asnmpc.analysis.plots import learning_curve
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.scenarios import with_scenario
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
-from asnmpc.rl.policy import load_policy, widened_params, write_layout
-from asnmpc.rl.ppo import check_train_executor, train
+from asnmpc.rl.checkpoint import save_model_atomic
+from asnmpc.rl.imitation import DaggerSettings, dagger
+from asnmpc.rl.oracle import Oracle
+from asnmpc.rl.policy import load_model, load_policy, widened_params, write_layout
+from asnmpc.rl.ppo import check_train_executor, new_model, train
 from asnmpc.rl.profile import TrainProfile
 from asnmpc.rl.selection import EVALUATED_DIR, SCORES, SelectionScore
 
 EVAL_SEED = 12345
+ALGOS = ("ppo", "dagger")  # conf/algo
 
 
 def ppo_kwargs(cfg: AppConfig) -> dict:
@@ -92,10 +96,11 @@ def whole_rollouts(total_steps: int, n_steps: int, n_envs: int) -> int:
 
 def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None, resume: Path | None = None, show: bool = True,
                  total_steps: int | None = None, say=print, executor: str = "local", address: str | None = None,
-                 profile: TrainProfile | None = None) -> Path:
-    """Train in a new folder, or continue the one given by ``resume`` with its own config.
+                 profile: TrainProfile | None = None, resume_from: str = "last") -> Path:
+    """Train in a new folder, or continue the one given by ``resume`` with its own config, from its checkpoint
+    ``resume_from`` (``last``, or ``previous``: the one saved before it).
 
-    ``total_steps`` raises the target of a resumed training (a training continued over sessions). The
+    ``total_steps`` raises the target of a resumed training (a training continued later). The
     target is rounded up to whole rollouts, and ``say`` is told when it is. ``executor`` (local, ray) and
     ``address`` say where the environment workers run; a worker that dies stops the training with a
     ``WorkerLost`` that names the checkpoint to resume from. ``profile`` is told where the time goes (``bench --train``).
@@ -108,6 +113,10 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         cfg, node = load_config(resume / "config.yaml")
         if total_steps is not None:
             cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, total_steps=total_steps))
+    check_choice("algo.name", cfg.algo.name, ALGOS)
+    if cfg.algo.name == "dagger":
+        return run_dagger(cfg, node, overrides, resume, show, say)
+    if resume is not None:
         folder = resume
         before = read_json(folder / "train.json", "n_envs")["n_envs"]
         n_envs = before if n_envs is None else n_envs
@@ -140,7 +149,7 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
     target = whole_rollouts(p.total_steps, p.n_steps, n_envs)
     if target != p.total_steps:
         say(f"training {target} steps: {p.total_steps} rounded up to whole rollouts of {p.n_steps} steps x {n_envs} worker(s)")
-    init_params = initial_policy(p.init_policy, probe.layout(), p.net_arch) if resume is None and p.init_policy else None
+    init, init_params = starting_weights(cfg, probe) if resume is None else (None, None)
     if folder is None:
         folder = persistent_run_folder(runs_root(cfg), "train", Path(cfg.track.name).stem, cfg.adapt.mode, cfg.tag)
         write_provenance(folder, to_yaml(node), overrides, collect_meta({"seed": cfg.seed, "eval_seed": EVAL_SEED}, sys.argv))
@@ -150,12 +159,11 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": n_envs}))
     make_env = functools.partial(build_env, cfg)
     eval_envs = [functools.partial(build_env, c) for c in eval_cfgs]
-    init = probe.codec.logit_offsets(p.init_logit) if resume is None and init_params is None and p.init_logit != 0.0 else None
     try:
         train(folder, make_env, n_envs, target, ppo_kwargs(cfg), cfg.seed, p.checkpoint_every, p.eval_every,
               eval_envs, EVAL_SEED, resume=resume is not None, show=show,
               init_logits=init, init_params=init_params, score=score, say=say,
-              executor=executor, address=address, keep_evaluated=p.keep_evaluated, profile=profile,
+              executor=executor, address=address, keep_evaluated=p.keep_evaluated, profile=profile, resume_from=resume_from,
               **dict(zip(("best_name", "final_name"), policy_files(folder))))
     except WorkerLost as e:
         raise WorkerLost(f"{e}; the training stopped: {_continue_hint(folder)}") from None
@@ -163,6 +171,60 @@ def run_training(cfg: AppConfig, node, overrides: list[str], n_envs: int | None,
         raise Interrupted(f"training stopped: {_continue_hint(folder)}") from None
     finally:
         learning_curve(folder, folder / "learning_curve.png")
+    return folder
+
+
+def starting_weights(cfg: AppConfig, env) -> tuple:
+    """(init_logits, init_params) of a new training's policy in ``env``: the parameters of ``ppo.init_policy`` when it
+    names one, else the logits that raise the static SNMPC's action by ``ppo.init_logit`` (None where neither)."""
+    p = cfg.ppo
+    if p.init_policy:
+        return None, initial_policy(p.init_policy, env.layout(), p.net_arch)
+    return (env.codec.logit_offsets(p.init_logit) if p.init_logit != 0.0 else None), None
+
+
+def dagger_settings(cfg: AppConfig) -> DaggerSettings:
+    """``algo.*``, DAgger's settings, each checked to lie in its range."""
+    a = cfg.algo
+    for key in ("iterations", "episodes", "epochs", "batch_size"):
+        if getattr(a, key) < 1:
+            raise UserError(f"algo.{key}: expected >= 1, got {getattr(a, key)}")
+    for key in ("beta", "decay"):
+        if not 0.0 <= getattr(a, key) <= 1.0:
+            raise UserError(f"algo.{key}: expected a share in [0, 1], got {getattr(a, key)}")
+    if not a.learning_rate > 0:
+        raise UserError(f"algo.learning_rate: expected > 0, got {a.learning_rate}")
+    return a
+
+
+def run_dagger(cfg: AppConfig, node, overrides: list[str], resume: Path | None, show: bool = True, say=print) -> Path:
+    """``asnmpc train --algo dagger``: the ``both`` agent imitates the oracle (``rl/imitation.py``) in a new run folder,
+    or goes on in ``resume``. The policy has PPO's network (``ppo.net_arch``), and starts from ``ppo.init_policy`` or
+    with ``ppo.init_logit`` at the static SNMPC, as a PPO training does."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    settings = dagger_settings(cfg)
+    if cfg.adapt.mode != "both":
+        raise UserError(f"--algo dagger: the oracle chooses kappa and n_u, so the agent adapts both (got adapt={cfg.adapt.mode})")
+    env = build_env(cfg)  # bad input fails here and in the oracle's checks, before a folder exists
+    oracle = Oracle(env, cfg.oracle, cfg.seed)
+    vec = DummyVecEnv([lambda: env])
+    if resume is not None:
+        folder = resume
+        model = load_model(folder / "checkpoints" / "last.zip", "checkpoint", env=vec)
+    else:
+        model = new_model(vec, cfg.seed, ppo_kwargs(cfg), *starting_weights(cfg, env))
+        folder = persistent_run_folder(runs_root(cfg), "train", Path(cfg.track.name).stem, "dagger", cfg.tag)
+        write_provenance(folder, to_yaml(node), overrides, collect_meta({"seed": cfg.seed}, sys.argv))
+        write_layout(folder, env.layout())
+        write_text_atomic(folder / "train.json", json.dumps({"n_envs": 1, "algo": "dagger"}))
+        save_model_atomic(model, folder / "checkpoints" / "last.zip", {"iteration": 0, "num_timesteps": 0})
+    say(f"DAgger: {settings.iterations} rounds of {settings.episodes} episodes labelled by the {cfg.oracle.noise} oracle "
+        f"({len(cfg.oracle.grid)} candidates, objective {cfg.oracle.objective}) in {folder}")
+    try:
+        dagger(folder, env, model, oracle, settings, cfg.seed, show)
+    except KeyboardInterrupt:
+        raise Interrupted(f"DAgger stopped: continue it with asnmpc train --resume {folder}") from None
     return folder
 
 

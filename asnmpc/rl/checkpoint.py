@@ -2,8 +2,8 @@
 every rollout start, and the logs put back to a checkpoint on resume.
 
 Nothing of the environments crosses a rollout boundary (``FreshEpisodes``), so the checkpoint taken there
-(``checkpoints/last.zip``, written atomically at least every ``ppo.checkpoint_every`` steps) holds the whole
-training state and a resume continues it exactly. SB3's ``CheckpointCallback`` saves within a rollout, where
+(``checkpoints/last.zip``, written atomically at least every ``ppo.checkpoint_every`` steps, with the one before it
+kept as ``checkpoints/previous.zip``) holds the whole training state and a resume continues it exactly. SB3's ``CheckpointCallback`` saves within a rollout, where
 the environments' state would be lost.
 """
 
@@ -13,6 +13,7 @@ import csv
 import json
 import os
 import random
+import shutil
 import zipfile
 from pathlib import Path
 
@@ -22,10 +23,11 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
 from asnmpc.atomic import write_atomic, write_text_atomic
-from asnmpc.errors import UserError
+from asnmpc.errors import UserError, check_choice
 from asnmpc.rl.records import MONITOR_HEADER_LINES
 
 RESUME_ENTRY = "asnmpc_resume.json"  # an extra member of a checkpoint zip (SB3's loader reads only its own)
+CHECKPOINTS = {"last": "last.zip", "previous": "previous.zip"}  # train --resume RUN --from <key>
 
 
 def save_model_atomic(model: PPO, path: Path, resume_state: dict | None = None) -> None:
@@ -57,15 +59,44 @@ def set_rng_state(state: dict) -> None:
     random.setstate((version, tuple(internal), gauss_next))
 
 
-def read_resume_state(path: Path) -> dict | None:
+def read_resume_state(path: Path, remedy: str | None = None) -> dict | None:
     """The resume state saved in a checkpoint zip; None for a checkpoint written without one. A damaged zip is a
-    ``UserError`` that names it."""
+    ``UserError`` that names it and says what to do (``remedy``, by default a copy or a shipped agent)."""
+    remedy = remedy or ("restore the run folder's checkpoint from a copy (git checkout for a committed one), or resume from a "
+                        "shipped agent: asnmpc train --resume asnmpc/agents/<name>")
     try:
         with zipfile.ZipFile(path) as z:
             return json.loads(z.read(RESUME_ENTRY)) if RESUME_ENTRY in z.namelist() else None
     except (zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError, KeyError, EOFError) as e:
-        raise UserError(f"checkpoint {path}: damaged ({e}); restore the run folder's checkpoint from a copy (git checkout for a committed "
-                        f"one), or resume from a shipped agent: asnmpc train --resume asnmpc/agents/<name>") from None
+        raise UserError(f"checkpoint {path}: damaged ({e}); {remedy}") from None
+
+
+def resume_checkpoint(folder: Path, which: str = "last") -> tuple[Path, dict | None] | None:
+    """The checkpoint a resumed training starts from, with its resume state: ``checkpoints/last.zip`` or, with
+    ``which="previous"``, the one saved before it, which then becomes ``last.zip`` again (a damaged ``last.zip`` is not
+    kept). None when the training stopped before its first checkpoint. A missing or damaged one is a ``UserError``
+    naming it; for a damaged ``last.zip`` it offers the previous one when there is one."""
+    check_choice("--from", which, CHECKPOINTS)
+    last, previous = (folder / "checkpoints" / CHECKPOINTS[k] for k in ("last", "previous"))
+    offer = f"resume from the checkpoint before it: asnmpc train --resume {folder} --from previous" if previous.is_file() else None
+    if which == "last":
+        if not last.is_file():
+            if offer:
+                raise UserError(f"checkpoint {last}: missing; {offer}")
+            return None
+        return last, read_resume_state(last, offer)
+    if not previous.is_file():
+        raise UserError(f"--from previous: {previous} does not exist (a training keeps one from its second checkpoint on)")
+    state = read_resume_state(previous)
+    write_atomic(last, lambda p: shutil.copyfile(previous, p))
+    if state is not None:
+        write_state(folder, state["num_timesteps"])
+    return last, state
+
+
+def write_state(folder: Path, num_timesteps: int) -> None:
+    """``checkpoints/state.json``: the step counter of the run's checkpoint, for people, scripts and ``agents status``."""
+    write_text_atomic(folder / "checkpoints" / "state.json", json.dumps({"num_timesteps": num_timesteps}))
 
 
 def episode_seed(seed: int, num_timesteps: int) -> int:
@@ -97,10 +128,10 @@ class FreshEpisodes(BaseCallback):
 
 
 class AtomicCheckpoint(BaseCallback):
-    """The one resumable checkpoint, ``checkpoints/last.zip``: policy, optimizer state and the random
-    generators (``rng_state``) with the number of monitor rows written by then, saved atomically at the
-    first rollout start after every ``every`` environment steps, and at the end. The step counter is
-    repeated in ``state.json`` for people and scripts."""
+    """The resumable checkpoint, ``checkpoints/last.zip``: policy, optimizer state and the random generators
+    (``rng_state``) with the number of monitor rows written by then, saved atomically at the first rollout start
+    after every ``every`` environment steps, and at the end. The one before it stays as ``previous.zip``, in case
+    ``last.zip`` is damaged. The step counter is repeated in ``state.json`` for people and scripts."""
 
     def __init__(self, folder: Path, every: int, monitor: Path) -> None:
         super().__init__()
@@ -121,9 +152,12 @@ class AtomicCheckpoint(BaseCallback):
     def save(self) -> None:
         n = int(self.model.num_timesteps)
         rows = max(len(self.monitor.read_text().splitlines()) - MONITOR_HEADER_LINES, 0) if self.monitor.is_file() else 0
-        save_model_atomic(self.model, self.folder / "checkpoints" / "last.zip",
+        last = self.folder / "checkpoints" / CHECKPOINTS["last"]
+        if last.is_file():
+            write_atomic(last.with_name(CHECKPOINTS["previous"]), lambda p: shutil.copyfile(last, p))
+        save_model_atomic(self.model, last,
                           {"num_timesteps": n, "monitor_rows": rows, "rng": rng_state()})
-        write_text_atomic(self.folder / "checkpoints" / "state.json", json.dumps({"num_timesteps": n}))
+        write_state(self.folder, n)
         self._saved_block = n // self.every
 
 
@@ -136,9 +170,13 @@ def _keep_rows(path: Path, column: str, up_to: int, header_lines: int = 1) -> No
     """Drop the rows of the CSV ``path`` whose ``column`` exceeds ``up_to`` (atomically)."""
     if not path.is_file():
         return
-    lines = _lines(path)
-    col = next(csv.reader([lines[header_lines - 1]])).index(column) if len(lines) >= header_lines else 0
-    kept = [ln for ln in lines[header_lines:] if float(next(csv.reader([ln]))[col]) <= up_to]
+    try:
+        lines = _lines(path)
+        col = next(csv.reader([lines[header_lines - 1]])).index(column) if len(lines) >= header_lines else 0
+        kept = [ln for ln in lines[header_lines:] if float(next(csv.reader([ln]))[col]) <= up_to]
+    except (ValueError, IndexError, UnicodeDecodeError, StopIteration):
+        raise UserError(f"{path}: damaged, expected the CSV log asnmpc writes there, with a '{column}' column; restore it "
+                        f"from a copy of the run folder (git checkout for a committed one)") from None
     write_text_atomic(path, "".join(lines[:header_lines] + kept))
 
 

@@ -32,7 +32,7 @@ def load_model(path: Path, what: str, **kwargs):
 
     try:
         return PPO.load(str(path), device="cpu", **kwargs)
-    except (zipfile.BadZipFile, ValueError, KeyError, EOFError, RuntimeError, TypeError, AttributeError) as e:
+    except (zipfile.BadZipFile, ValueError, KeyError, EOFError, RuntimeError, TypeError, AttributeError, AssertionError) as e:
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise UserError(f"{what} {path}: not a readable PPO model ({first})") from None
 

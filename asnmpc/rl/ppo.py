@@ -27,7 +27,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from asnmpc.errors import UserError, read_json
 from asnmpc.rl.policy import load_model
 from asnmpc.rl.profile import RolloutClock, TimedCallback, TimedEnv, TimedVecEnv, TrainProfile
-from asnmpc.rl.checkpoint import AtomicCheckpoint, FreshEpisodes, read_resume_state, rewind_logs, save_model_atomic, set_rng_state
+from asnmpc.rl.checkpoint import AtomicCheckpoint, FreshEpisodes, resume_checkpoint, rewind_logs, save_model_atomic, set_rng_state
 from asnmpc.rl.selection import SeededEval, SelectionScore
 from asnmpc.signals import StopRequest, deferred_stop, leave_signals_to_parent
 from asnmpc.threads import single_thread
@@ -36,13 +36,25 @@ EnvFactory = Callable[[], object]
 TRAIN_EXECUTORS = ("local", "ray")
 
 
+def new_model(vec, seed: int, ppo_kwargs: dict, init_logits: np.ndarray | None = None, init_params: dict | None = None) -> PPO:
+    """A new PPO model on ``vec``: with ``init_params`` (a policy's ``state_dict``) as its parameters, or with
+    ``init_logits`` added to the bias of its action head (``ActionCodec.logit_offsets``)."""
+    model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
+    if init_params is not None:
+        model.policy.load_state_dict(init_params)
+    if init_logits is not None:
+        with torch.no_grad():
+            model.policy.action_net.bias += torch.as_tensor(init_logits, dtype=model.policy.action_net.bias.dtype)
+    return model
+
+
 def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo_kwargs: dict, seed: int,
           checkpoint_every: int, eval_every: int, make_eval_envs: list[EnvFactory] | None = None, eval_seed: int = 12345,
           resume: bool = False, show: bool = True, init_logits: np.ndarray | None = None, init_params: dict | None = None,
           score: SelectionScore = SelectionScore(), say: Callable[[str], None] = print, best_name: str = "best.zip",
           final_name: str = "policy.zip", executor: str = "local", address: str | None = None, keep_evaluated: bool = False,
-          profile: TrainProfile | None = None) -> PPO:
-    """Train (or continue) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
+          profile: TrainProfile | None = None, resume_from: str = "last") -> PPO:
+    """Train (or continue, from the checkpoint ``resume_from``: ``last`` or ``previous``) PPO in ``folder``; returns the model, saved as ``final_name`` at the end, the best
     evaluation's policy as ``best_name``.
 
     ``init_logits`` is added to the bias of a new policy's action head (see ``ActionCodec.logit_offsets``);
@@ -62,18 +74,19 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
     timed = (lambda part, cb: TimedCallback(cb, part, profile)) if profile is not None else (lambda part, cb: cb)
     # Whatever ends the training, an error or a signal, the workers started here are stopped before it returns.
     with deferred_stop() as stop, contextlib.ExitStack() as workers:  # a signal stops it between two steps (asnmpc.signals)
-        last = folder / "checkpoints" / "last.zip"
-        resuming = resume and last.is_file()
-        state = read_resume_state(last) if resuming else None  # a damaged checkpoint fails before any worker starts
+        # A missing or damaged checkpoint fails here, before any worker starts.
+        chosen = resume_checkpoint(folder, resume_from) if resume else None
+        resuming = chosen is not None
+        last, state = chosen if resuming else (folder / "checkpoints" / "last.zip", None)
         if resuming and state is None:
             say(f"{last}: a checkpoint without its random state (an older asnmpc): training continues, not as it would have uninterrupted")
+        if state is not None:  # a damaged log fails here too
+            rewind_logs(folder, state)
         make = functools.partial(_timed_env, make_env) if profile is not None else make_env
         vec = vector_env([worker(make) for _ in range(n_envs)], executor, address)
         workers.callback(lambda: vec.close())  # the outermost wrapper at the end, which closes the ones inside
         if profile is not None:
             vec = TimedVecEnv(vec, profile)
-        if state is not None:
-            rewind_logs(folder, state)
         monitor = folder / "monitor.monitor.csv"
         kept = folder / ".monitor.before-resume.csv"
         if resuming and monitor.is_file():
@@ -92,12 +105,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
         if resuming:
             model = load_model(last, "checkpoint", env=vec)
         else:
-            model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
-            if init_params is not None:
-                model.policy.load_state_dict(init_params)
-            if init_logits is not None:
-                with torch.no_grad():
-                    model.policy.action_net.bias += torch.as_tensor(init_logits, dtype=model.policy.action_net.bias.dtype)
+            model = new_model(vec, seed, ppo_kwargs, init_logits, init_params)
         model.set_logger(configure(str(folder / "logs"), ["csv", "tensorboard"]))
         checkpoint = AtomicCheckpoint(folder, max(checkpoint_every, 1), monitor)
         callbacks = [FreshEpisodes(seed), timed("checkpoints", checkpoint), StopWhenAsked(stop)]  # resets: TimedVecEnv

@@ -1,4 +1,4 @@
-# The loop of sessions 1-3: the plant integrates the MPC's jerk, the controller gets the raw noisy
+# The loop of the first studies (2026-12-13/14): the plant integrates the MPC's jerk, the controller gets the raw noisy
 # measurement, and the reference window is re-timed from the measured position and speed.
 name: strict
 dt: 0.02

@@ -1,8 +1,0 @@
-- adapt=both
-- controller=snmpc
-- disturbance=paper
-- ppo.total_steps=100000
-- ppo.init_logit=2
-- ppo.eval_every=4096
-- ppo.checkpoint_every=512
-- tag=init2

@@ -1,5 +1,0 @@
-- adapt=kappa
-- controller=snmpc
-- disturbance=paper
-- ppo.total_steps=100000
-- tag=authors

@@ -1,7 +1,0 @@
-- adapt=uph
-- controller=snmpc
-- disturbance=paper
-- ppo.total_steps=100000
-- tag=authors
-- ppo.eval_violation_penalty_m=0.1
-- ppo.eval_infeasible_penalty_m=0.3

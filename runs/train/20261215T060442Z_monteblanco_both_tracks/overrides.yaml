@@ -1,9 +1,0 @@
-- adapt=both
-- controller=snmpc
-- disturbance=paper
-- ppo.total_steps=100000
-- rl.tracks=[random]
-- ppo.init_policy=both
-- ppo.eval_violation_penalty_m=0.1
-- ppo.eval_infeasible_penalty_m=0.3
-- tag=tracks
