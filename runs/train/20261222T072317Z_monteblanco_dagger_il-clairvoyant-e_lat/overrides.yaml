@@ -1,0 +1,6 @@
+- algo=dagger
+- controller=snmpc
+- disturbance=paper
+- oracle.noise=clairvoyant
+- oracle.objective=e_lat
+- tag=il-clairvoyant-e_lat
