@@ -1,0 +1,14 @@
+- adapt=both
+- controller=snmpc
+- disturbance=paper
+- ppo.total_steps=1000000
+- ppo=paper
+- ppo.init_logit=4
+- controller.mpc.kappa=0
+- controller.mpc.n_u=5
+- ppo.eval_every=50000
+- ppo.eval_episodes=10
+- ppo.eval_scenarios=[accurate,inaccurate]
+- ppo.keep_evaluated=true
+- paths.runs_dir=/work/main/runs
+- tag=paper-budget
