@@ -123,6 +123,10 @@ def test_train_algo_dagger_runs_end_to_end_and_agents_status_reads_it(tmp_path):
     (folder,) = (tmp_path / "train").iterdir()
     data, fits = pd.read_parquet(folder / DATASET), pd.read_csv(folder / "dagger.csv")
     assert list(fits.iteration) == [0, 1] and fits.labels.iloc[-1] == len(data) and (folder / "policy.zip").is_file()
+    rounds = [f"{n}.zip" for n in fits.labels]  # each fit's policy, by the labels it was fitted to
+    assert sorted(p.name for p in (folder / "evaluated").iterdir()) == sorted([*rounds, "layout.json"])
+    final, second = (PPO.load(str(path), device="cpu").policy.state_dict() for path in (folder / "policy.zip", folder / "evaluated" / rounds[1]))
+    assert all(torch.equal(final[k], second[k]) for k in final)  # the last round's policy is the final one
     assert "DAgger: one row per fit" in r.stdout
     status = run_cli("agents", "status", str(folder))
     assert status.returncode == 0, status.stderr

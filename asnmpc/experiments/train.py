@@ -217,6 +217,7 @@ def run_dagger(cfg: AppConfig, node, overrides: list[str], resume: Path | None, 
         folder = persistent_run_folder(runs_root(cfg), "train", Path(cfg.track.name).stem, "dagger", cfg.tag)
         write_provenance(folder, to_yaml(node), overrides, collect_meta({"seed": cfg.seed}, sys.argv))
         write_layout(folder, env.layout())
+        write_layout(folder / EVALUATED_DIR, env.layout())  # beside each round's policy
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": 1, "algo": "dagger"}))
         save_model_atomic(model, folder / "checkpoints" / "last.zip", {"iteration": 0, "num_timesteps": 0})
     say(f"DAgger: {settings.iterations} rounds of {settings.episodes} episodes labelled by the {cfg.oracle.noise} oracle "

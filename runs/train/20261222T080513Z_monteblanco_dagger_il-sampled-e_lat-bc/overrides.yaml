@@ -1,0 +1,7 @@
+- algo=dagger
+- controller=snmpc
+- disturbance=paper
+- oracle.noise=sampled
+- oracle.objective=e_lat
+- algo.iterations=1
+- tag=il-sampled-e_lat-bc
