@@ -385,6 +385,12 @@ def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
     assert p.plateaued and record["checkpoint step"] == 120000 and record["best step"] == 100000
     assert plateau_verdict(tmp_path, p, 0.1).startswith("plateaued: ")
     assert record["best evaluation"] == "score 1.300 m" and "(score 1.300 m)" in plateau_verdict(tmp_path, p, 0.1)
+    # A run whose own target reaches the steps the rule needs goes on to it with a plain --resume; a lower target is raised.
+    p = training_status(tmp_path)[0]
+    for target, hint in [(1_000_000, f"go on to its target of 1,000,000 steps with asnmpc train --resume {tmp_path}"),
+                         (130_000, f"go on with asnmpc train --resume {tmp_path} --steps 133334")]:
+        (tmp_path / "config.yaml").write_text(f"ppo:\n  total_steps: {target}\n")
+        assert plateau_verdict(tmp_path, p).endswith(hint)
     # Selected by the return (ppo.eval_score=return), the scores are minus the mean return, and read as returns.
     (tmp_path / "config.yaml").write_text("ppo:\n  eval_score: return\n")
     evals = pd.read_csv(tmp_path / "eval.csv")

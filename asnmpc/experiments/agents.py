@@ -150,4 +150,8 @@ def plateau_verdict(folder: Path, p: Plateau, window: float = PLATEAU_WINDOW) ->
     where = f"the best evaluation ({score_text(p.best_score, selected_by_return(folder))}) is at step {p.best_step:,} of {p.steps:,}"
     if p.plateaued:
         return f"plateaued: {where}, and none of the last {window:.0%} of the steps beat it"
+    config = Path(folder) / "config.yaml"
+    target = OmegaConf.select(OmegaConf.load(config), "ppo.total_steps") if config.is_file() else None
+    if target is not None and target >= p.steps_needed:  # its own target already reaches where the rule can hold
+        return f"not plateaued: {where}; go on to its target of {target:,} steps with asnmpc train --resume {folder}"
     return f"not plateaued: {where}; go on with asnmpc train --resume {folder} --steps {p.steps_needed}"
