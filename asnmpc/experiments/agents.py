@@ -75,11 +75,17 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = Fals
     return dest
 
 
+def run_setting(folder: Path, key: str, default=None):
+    """The value of ``key`` (dotted, e.g. ``ppo.total_steps``) in the run folder's config.yaml; ``default`` where the
+    folder has no config or the config has no such key."""
+    config = Path(folder) / "config.yaml"
+    return OmegaConf.select(OmegaConf.load(config), key, default=default) if config.is_file() else default
+
+
 def selected_by_return(folder: Path) -> bool:
     """Whether ``folder``'s evaluations score minus the mean episode return (``ppo.eval_score=return`` in its
     config.yaml), not max |e_lat| in metres (the default, and every folder from before the option)."""
-    config = Path(folder) / "config.yaml"
-    return config.is_file() and OmegaConf.select(OmegaConf.load(config), "ppo.eval_score", default="e_lat") == "return"
+    return run_setting(folder, "ppo.eval_score", "e_lat") == "return"
 
 
 def score_text(score: float, by_return: bool) -> str:
@@ -92,8 +98,7 @@ def dagger_status(folder: Path) -> dict | None:
     folder = Path(folder)
     if not (folder / "dagger.csv").is_file() and not (folder / "checkpoints" / "dagger.json").is_file():
         return None
-    cfg = OmegaConf.load(folder / "config.yaml") if (folder / "config.yaml").is_file() else OmegaConf.create({})
-    rounds, episodes = OmegaConf.select(cfg, "algo.iterations"), OmegaConf.select(cfg, "algo.episodes")
+    rounds, episodes = run_setting(folder, "algo.iterations"), run_setting(folder, "algo.episodes")
     at = read_json(folder / "checkpoints" / "dagger.json", "iteration") if (folder / "checkpoints" / "dagger.json").is_file() else {}
     fits = pd.read_csv(folder / "dagger.csv") if (folder / "dagger.csv").is_file() else pd.DataFrame()
     record = {"algorithm": "dagger", "rounds fitted": f"{len(fits)} of {rounds}",
@@ -150,8 +155,7 @@ def plateau_verdict(folder: Path, p: Plateau, window: float = PLATEAU_WINDOW) ->
     where = f"the best evaluation ({score_text(p.best_score, selected_by_return(folder))}) is at step {p.best_step:,} of {p.steps:,}"
     if p.plateaued:
         return f"plateaued: {where}, and none of the last {window:.0%} of the steps beat it"
-    config = Path(folder) / "config.yaml"
-    target = OmegaConf.select(OmegaConf.load(config), "ppo.total_steps") if config.is_file() else None
+    target = run_setting(folder, "ppo.total_steps")
     if target is not None and target >= p.steps_needed:  # its own target already reaches where the rule can hold
         return f"not plateaued: {where}; go on to its target of {target:,} steps with asnmpc train --resume {folder}"
     return f"not plateaued: {where}; go on with asnmpc train --resume {folder} --steps {p.steps_needed}"
