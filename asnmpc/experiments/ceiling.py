@@ -90,9 +90,12 @@ def draw_decisions(folder: Path, runs: pd.DataFrame, base: list[str], oracles: l
     return out
 
 
-def _cost_rank(controller: str) -> int:
-    """0 for a static controller or the agent, 1 for the clairvoyant oracle, 2 for the sampled one (four times as dear)."""
-    return 0 if not controller.startswith(ORACLE) else 2 if "-sampled-" in controller else 1
+def _job_order(controller: str) -> tuple[int, int]:
+    """Static controllers and the agent first, then the clairvoyant oracle, then the sampled one (four times as dear);
+    within an oracle kind the e_lat objective (the paper's metric, and the imitating agents' teacher) before the reward."""
+    if not controller.startswith(ORACLE):
+        return 0, 0
+    return 2 if "-sampled-" in controller else 1, 0 if controller.endswith("-e_lat") else 1
 
 
 def run_ceiling(study: dict, base: list[str], seeds: int, quick: bool, resume, executor: str, workers: int | None,
@@ -102,7 +105,7 @@ def run_ceiling(study: dict, base: list[str], seeds: int, quick: bool, resume, e
     cfg, _ = compose_config(base)
     oracles = [f"{ORACLE}-clairvoyant-reward"] if quick else ORACLES
     jobs = validate(plan(ceiling_controllers(cfg.oracle, oracles), SCENARIOS, [TRACK], 1 if quick else seeds, None), base)
-    jobs.sort(key=lambda j: _cost_rank(j.controller))  # a stopped study has the cheap rows of both scenarios first
+    jobs.sort(key=lambda j: _job_order(j.controller))  # a stopped study has the cheap rows of both scenarios first
     folder = open_study("ablate", base, study, TRACK, resume)
     runs, summary = evaluate(jobs, base, folder, executor, workers, address)
     chosen = pd.read_csv(folder / "oracle.csv") if (folder / "oracle.csv").is_file() else pd.DataFrame()
