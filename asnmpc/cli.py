@@ -21,7 +21,7 @@ app.add_typer(tracks_app, name="tracks")
 agents_app = typer.Typer(no_args_is_help=True, help="Ship trained agents into asnmpc/agents/ and show how a training stands.")
 app.add_typer(agents_app, name="agents")
 # Tables are wide: outside a terminal (pipes, CI logs) do not fold them to 80 columns.
-console = Console(width=None if sys.stdout.isatty() else 200)
+console = Console(width=None if sys.stdout.isatty() else 200, soft_wrap=True)  # a message line is never broken: its command stays copyable
 err_console = Console(stderr=True)
 
 OverridesArg = typer.Argument(None, help="Hydra overrides, key=value (e.g. sim.duration_s=30 disturbance=paper).")

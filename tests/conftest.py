@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -14,9 +15,12 @@ SHARED = Path(__file__).resolve().parent.parent.parent / "shared" / "tracks" / "
 
 
 def _user_folders(tmp_path_factory) -> dict[str, str]:
-    """A new folder for user tracks; the session's cache of compiled solvers."""
+    """A new folder for user tracks; the run's cache of compiled solvers, one for all of pytest-xdist's workers (each
+    worker's base folder lies inside the run's; the cache writes each library atomically)."""
     home = tmp_path_factory.mktemp("asnmpc-home")
-    return {"ASNMPC_HOME": str(home / "data"), "ASNMPC_CACHE": str(tmp_path_factory.getbasetemp() / "asnmpc-cache")}
+    base = tmp_path_factory.getbasetemp()
+    run = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    return {"ASNMPC_HOME": str(home / "data"), "ASNMPC_CACHE": str(run / "asnmpc-cache")}
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -370,7 +370,8 @@ def test_the_stopping_rule_against_its_definition_on_random_evaluations():
 
 
 def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
-    (tmp_path / "checkpoints").mkdir()
+    tmp_path = tmp_path / ("a-long-run-folder-name-" * 8)  # the hint is longer than the 200 columns of a pipe's console
+    (tmp_path / "checkpoints").mkdir(parents=True)
     (tmp_path / "checkpoints" / "state.json").write_text('{"num_timesteps": 120000}')
     rows = [[0, 10.0, 1.5, 0, 2.0, 0.0, 1.7], [40000, 12.0, 1.3, 0, 1.0, 0.0, 1.4], [100000, 12.0, 1.2, 0, 1.0, 0.0, 1.3]]
     pd.DataFrame(rows, columns=["num_timesteps", "eval_return", "mean_max_abs_e_lat_m", "early_stops", "violated_intervals",
@@ -378,7 +379,8 @@ def test_the_status_of_a_training_names_its_best_and_where_to_go_on(tmp_path):
     r = run_cli("agents", "status", str(tmp_path), timeout=120)
     assert r.returncode == 0, r.stderr
     # The best, at 100,000 steps, lies in the last quarter of 120,000: the rule holds from 133,334 steps on.
-    assert "not plateaued" in r.stdout and "step 100,000 of 120,000" in r.stdout and "--steps 133334" in r.stdout
+    assert "not plateaued" in r.stdout and "step 100,000 of 120,000" in r.stdout
+    assert f"go on with asnmpc train --resume {tmp_path} --steps 133334\n" in r.stdout  # one line, to be copied whole
     from asnmpc.experiments.agents import plateau_verdict, training_status
 
     p, record = training_status(tmp_path, window=0.1)  # 100,000 is not in the last 10 % of 120,000 steps
