@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
 from collections.abc import Callable
 from pathlib import Path
 
@@ -11,22 +11,24 @@ from asnmpc.errors import FULL, disk_full
 
 
 def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it over ``path``. A full disk is a
-    ``DiskFull`` naming ``path``, and ``path`` keeps what it held."""
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it over ``path``. The file gets the mode a
+    plain ``open`` gives (0o666 less the umask), not a private temporary file's 0o600. A full disk is a ``DiskFull``
+    naming ``path``, and ``path`` keeps what it held."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     except OSError as e:
         if e.errno in FULL:
             raise disk_full(path, e) from None
         raise
     os.close(fd)
     try:
-        write(Path(tmp))
+        write(tmp)
         os.replace(tmp, path)
     except BaseException as e:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         if isinstance(e, OSError) and e.errno in FULL:
             raise disk_full(path, e) from None
         raise

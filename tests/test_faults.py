@@ -368,6 +368,25 @@ def test_a_full_disk_keeps_the_earlier_file(tmp_path):
     assert path.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["runs.csv"]
 
 
+def test_an_atomic_write_gets_the_mode_of_a_plain_open(tmp_path):
+    """A result is as readable as a file the user writes (0o666 less the umask), over an old file too."""
+    import os
+    import stat
+
+    from asnmpc.atomic import write_text_atomic
+
+    for umask in (0o022, 0o077, 0o002):
+        old = os.umask(umask)
+        try:
+            write_text_atomic(tmp_path / "atomic.csv", "new")
+            (tmp_path / "plain.csv").write_text("new")
+        finally:
+            os.umask(old)
+        modes = {stat.S_IMODE((tmp_path / name).stat().st_mode) for name in ("atomic.csv", "plain.csv")}
+        assert modes == {0o666 & ~umask}, oct(umask)
+        (tmp_path / "plain.csv").unlink()
+
+
 def _limited(limit_bytes: int, *args: str) -> subprocess.CompletedProcess:
     """The CLI with a file-size limit (RLIMIT_FSIZE): a write beyond it fails with EFBIG, as on a full disk."""
     import resource
