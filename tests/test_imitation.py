@@ -115,13 +115,20 @@ TINY_DAGGER = ["--track", "oval", "algo.iterations=2", "algo.episodes=1", "algo.
                "rl.time_limit_s=2.5", "sim.duration_s=5", "controller.mpc.N=12", "controller.mpc.n_u=8"]
 
 
-def test_train_algo_dagger_runs_end_to_end_and_agents_status_reads_it(tmp_path):
+@pytest.mark.parametrize("adapt", ["both", "kappa"])
+def test_train_algo_dagger_runs_end_to_end_and_agents_status_reads_it(tmp_path, adapt):
     from cli_run import run_cli
 
-    r = run_cli("train", "--algo", "dagger", *TINY_DAGGER, f"paths.runs_dir={tmp_path}")
+    r = run_cli("train", "--algo", "dagger", "--adapt", adapt, *TINY_DAGGER, f"paths.runs_dir={tmp_path}")
     assert r.returncode == 0, r.stderr
     (folder,) = (tmp_path / "train").iterdir()
     data, fits = pd.read_parquet(folder / DATASET), pd.read_csv(folder / "dagger.csv")
+    actions = sorted(c for c in data.columns if c.startswith("action_"))
+    assert actions == (["action_0", "action_1"] if adapt == "both" else ["action_0"])
+    assert set(data.action_0) <= {0, 10}  # kappa 0 or 1 (the grid), on the agent's 0.1 grid
+    if adapt == "kappa":  # the fixed n_u (8) in every candidate; the policy is the kappa agent's
+        assert sorted(c for c in data.columns if c.startswith("score_")) == ["score_k0_n8", "score_k1_n8"]
+        assert PPO.load(str(folder / "policy.zip"), device="cpu").action_space == gym.spaces.Discrete(21)
     assert list(fits.iteration) == [0, 1] and fits.labels.iloc[-1] == len(data) and (folder / "policy.zip").is_file()
     rounds = [f"{n}.zip" for n in fits.labels]  # each fit's policy, by the labels it was fitted to
     assert sorted(p.name for p in (folder / "evaluated").iterdir()) == sorted([*rounds, "layout.json"])
@@ -135,7 +142,7 @@ def test_train_algo_dagger_runs_end_to_end_and_agents_status_reads_it(tmp_path):
 
 @pytest.mark.parametrize("bad, needle", [(["algo.iterations=0"], "algo.iterations: expected >= 1"),
                                          (["algo.beta=1.5"], "algo.beta: expected a share in [0, 1]"),
-                                         (["--adapt", "kappa"], "--algo dagger: the oracle chooses kappa and n_u"),
+                                         (["--adapt", "none"], "--algo dagger: the oracle chooses kappa, n_u or both"),
                                          (["oracle.n_u=[]"], "oracle.n_u")])
 def test_bad_dagger_settings_are_one_line(tmp_path, bad, needle):
     from cli_run import run_cli

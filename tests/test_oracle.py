@@ -35,7 +35,7 @@ def _reward_by_hand(log: pd.DataFrame, h_tolerance: float, stop: str | None) -> 
 @pytest.mark.parametrize("noise", ["clairvoyant", "sampled"])
 def test_each_score_is_the_reward_of_its_replayed_interval_and_the_best_is_chosen(noise):
     env = _env()
-    env.step(Oracle.action(0.4, 8))  # into the run
+    env.step(env.codec.encode(0.4, 8))  # into the run
     settings = OracleSettings(noise=noise, draws=2, lookahead=1, kappa=[0.0, 0.4, 2.0], n_u=[2, 8])
     oracle = Oracle(env, settings, seed=5)
     before = env.snapshot()
@@ -43,7 +43,7 @@ def test_each_score_is_the_reward_of_its_replayed_interval_and_the_best_is_chose
     action, scores = oracle.choose()
     assert len(scores) == 6
     best = max(scores, key=lambda r: r[2])
-    assert (action == Oracle.action(best[0], best[1])).all()
+    assert (action == oracle.action(best[0], best[1])).all()
     np.testing.assert_array_equal(env.loop.noise._z, z_before)  # the run's own noise is back
     assert env.loop.k == before["loop"]["k"]
     for kappa, n_u, score in scores:
@@ -59,6 +59,21 @@ def test_each_score_is_the_reward_of_its_replayed_interval_and_the_best_is_chose
         assert score == pytest.approx(np.mean(replayed), abs=1e-12), (kappa, n_u)
     if noise == "sampled":
         assert len({round(s, 12) for _, _, s in scores}) > 1
+
+
+def test_a_kappa_oracle_scores_each_kappa_at_the_fixed_n_u_as_the_both_oracle_does():
+    """adapt=kappa: the candidates are the grid's kappa at the controller's n_u (8 here; the grid's n_u is not used),
+    each scored as the both oracle scores the same pair from the same state, and the choice is the kappa agent's action."""
+    envs = {mode: _env(f"adapt={mode}") for mode in ("both", "kappa")}
+    for env in envs.values():
+        env.step(env.codec.encode(0.4, 8))
+    oracle = Oracle(envs["kappa"], OracleSettings(lookahead=1, kappa=[0.0, 0.4, 2.0], n_u=[2, 5]), seed=5)
+    assert oracle.grid == [(0.0, 8), (0.4, 8), (2.0, 8)]
+    action, scores = oracle.choose()
+    _, expected = Oracle(envs["both"], OracleSettings(lookahead=1, kappa=[0.0, 0.4, 2.0], n_u=[8]), seed=5).choose()
+    assert scores == expected
+    best = max(scores, key=lambda r: r[2])
+    assert envs["kappa"].action_space.contains(action) and envs["kappa"].codec.decode(action) == (best[0], 8)
 
 
 def test_a_one_pair_grid_is_the_static_snmpc_bit_for_bit(tmp_path):

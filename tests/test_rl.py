@@ -55,6 +55,23 @@ def test_action_spaces_by_mode():
         ActionCodec("all", 38, 0.42, 25)
 
 
+@pytest.mark.parametrize("mode", ["both", "kappa", "uph", "none"])
+@pytest.mark.parametrize("choose_estimate", [False, True])
+def test_encoding_is_the_inverse_of_decoding(mode, choose_estimate):
+    """Every action of the space decodes to a pair that encodes back to it; a pair that changes a kept value has none."""
+    codec = ActionCodec(mode, 38, 0.42, 25, choose_estimate)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        action = np.array([rng.integers(n) for n in codec.nvec])
+        if choose_estimate:
+            action[-1] = 0  # encode chooses the assumption
+        assert codec.space.contains(codec.encode(*codec.decode(action)))
+        np.testing.assert_array_equal(codec.encode(*codec.decode(action)), action)
+    if mode != "both":
+        with pytest.raises(ValueError, match=f"adapt={mode} keeps kappa 0.42 and n_u 25"):
+            codec.encode(0.42 if mode == "kappa" else 1.0, 30 if mode == "kappa" else 25)
+
+
 @pytest.mark.parametrize("mode, nvec", [("both", [21, 38, 2]), ("kappa", [21, 2]), ("uph", [38, 2]), ("none", [1, 2])])
 def test_the_choice_of_the_estimate_is_a_last_action_dimension_of_two(mode, nvec):
     """``choose_estimate`` appends a dimension of 2 to each mode's action: its last entry picks the estimate (1) or

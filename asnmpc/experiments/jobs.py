@@ -200,7 +200,7 @@ def run_job(job: Job, base: list[str], folder: Path) -> dict:
                 s_m = float(env.loop.ref.s[0]) % env.track.length  # where the interval starts
                 interval = len(oracle_rows) // len(scores)
                 for kappa, n_u, score in scores:
-                    picked = bool((Oracle.action(kappa, n_u) == action).all())
+                    picked = bool((oracle.action(kappa, n_u) == action).all())
                     oracle_rows.append([interval, env.loop.k * cfg.sim.dt, s_m, kappa, n_u, score, picked])
                 return action
         else:

@@ -25,6 +25,7 @@ from asnmpc.rl.policy import load_model, load_policy, widened_params, write_layo
 from asnmpc.rl.ppo import check_train_executor, new_model, train
 from asnmpc.rl.profile import TrainProfile
 from asnmpc.rl.selection import EVALUATED_DIR, SCORES, SelectionScore
+from asnmpc.rl.spaces import ADAPTED
 
 EVAL_SEED = 12345
 ALGOS = ("ppo", "dagger")  # conf/algo
@@ -198,14 +199,15 @@ def dagger_settings(cfg: AppConfig) -> DaggerSettings:
 
 
 def run_dagger(cfg: AppConfig, node, overrides: list[str], resume: Path | None, show: bool = True, say=print) -> Path:
-    """``asnmpc train --algo dagger``: the ``both`` agent imitates the oracle (``rl/imitation.py``) in a new run folder,
+    """``asnmpc train --algo dagger``: the agent (``adapt=both``, ``kappa`` or ``uph``) imitates the oracle
+    (``rl/imitation.py``, its grid over what the agent adapts) in a new run folder,
     or goes on in ``resume``. The policy has PPO's network (``ppo.net_arch``), and starts from ``ppo.init_policy`` or
     with ``ppo.init_logit`` at the static SNMPC, as a PPO training does."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     settings = dagger_settings(cfg)
-    if cfg.adapt.mode != "both":
-        raise UserError(f"--algo dagger: the oracle chooses kappa and n_u, so the agent adapts both (got adapt={cfg.adapt.mode})")
+    if not ADAPTED[cfg.adapt.mode]:
+        raise UserError(f"--algo dagger: the oracle chooses kappa, n_u or both, so the agent adapts one of them (got adapt={cfg.adapt.mode})")
     env = build_env(cfg)  # bad input fails here and in the oracle's checks, before a folder exists
     oracle = Oracle(env, cfg.oracle, cfg.seed)
     vec = DummyVecEnv([lambda: env])
@@ -221,7 +223,7 @@ def run_dagger(cfg: AppConfig, node, overrides: list[str], resume: Path | None, 
         write_text_atomic(folder / "train.json", json.dumps({"n_envs": 1, "algo": "dagger"}))
         save_model_atomic(model, folder / "checkpoints" / "last.zip", {"iteration": 0, "num_timesteps": 0})
     say(f"DAgger: {settings.iterations} rounds of {settings.episodes} episodes labelled by the {cfg.oracle.noise} oracle "
-        f"({len(cfg.oracle.grid)} candidates, objective {cfg.oracle.objective}) in {folder}")
+        f"({len(oracle.grid)} candidates, objective {cfg.oracle.objective}) in {folder}")
     try:
         dagger(folder, env, model, oracle, settings, cfg.seed, show)
     except KeyboardInterrupt:

@@ -2,8 +2,8 @@
 (kappa, n_u) from the same loop state, the labels are added to one data set, and the policy is fitted to all of it by
 behaviour cloning (the log-likelihood of the oracle's action under the policy's own action distribution).
 
-The policy is SB3's PPO ``MlpPolicy`` with the layout of the ``both`` environment, so ``eval``, ``ablate`` and a PPO
-fine-tuning (``ppo.init_policy``) take it as they take a PPO agent. torch and Stable-Baselines3 are imported where
+The policy is SB3's PPO ``MlpPolicy`` with the layout of its environment (``adapt=both``, ``kappa`` or ``uph``), so
+``eval``, ``ablate`` and a PPO fine-tuning (``ppo.init_policy``) take it as they take a PPO agent. torch and Stable-Baselines3 are imported where
 they are used, so that the config schema, which holds ``DaggerSettings``, stays light. Everything random is seeded by the run's seed, the
 round and the episode, and the data set and the policy are saved after every episode and every fit, so a killed run
 resumes to the data set and the policy of the run that was never stopped.
@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pandas as pd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -65,6 +66,8 @@ def clone(policy, obs: np.ndarray, actions: np.ndarray, s: DaggerSettings, seed:
         opt = torch.optim.Adam(policy.parameters(), lr=s.learning_rate)
         x = torch.as_tensor(np.array(obs, dtype=np.float32))
         y = torch.as_tensor(np.array(actions, dtype=np.int64))
+        if isinstance(policy.action_space, gym.spaces.Discrete):  # one action dimension (adapt=kappa or uph)
+            y = y[:, 0]
         policy.set_training_mode(True)
         loss_sum = 0.0
         for _ in range(s.epochs):
@@ -92,7 +95,7 @@ def labelled_episode(env: AsnmpcEnv, oracle: Oracle, act: Callable[[np.ndarray],
         label, scores = oracle.choose()
         by_oracle = bool(rng.random() < share)
         row = {"step": len(rows), "by_oracle": by_oracle, **{f"obs_{i}": float(v) for i, v in enumerate(obs)},
-               **{f"action_{i}": int(v) for i, v in enumerate(label)},
+               **{f"action_{i}": int(v) for i, v in enumerate(np.atleast_1d(label))},
                **{f"score_k{kappa:g}_n{n_u}": score for kappa, n_u, score in scores}}
         rows.append(row)
         obs, _, terminated, truncated, _ = env.step(label if by_oracle else act(obs))
@@ -162,7 +165,7 @@ def dagger(folder: Path, env: AsnmpcEnv, model, oracle: Oracle, s: DaggerSetting
                 bar.advance(task)
             x, y = observations(data), labels(data)
             loss = clone(model.policy, x, y, s, seed + it)
-            agree = float((model.predict(x, deterministic=True)[0] == y).all(axis=1).mean())
+            agree = float((np.asarray(model.predict(x, deterministic=True)[0]).reshape(len(x), -1) == y).all(axis=1).mean())
             fits = pd.concat([fits, pd.DataFrame([{"iteration": it, "labels": len(data), "oracle_share": s.share(it),
                                                    "loss_nats": loss, "agreement": agree}])], ignore_index=True)
             write_atomic(folder / FITS, lambda p: fits.to_csv(p, index=False))

@@ -17,7 +17,7 @@ import numpy as np
 
 from asnmpc.errors import UserError, check_choice
 from asnmpc.rl.env import AsnmpcEnv
-from asnmpc.rl.spaces import KAPPA_MAX
+from asnmpc.rl.spaces import ADAPTED, KAPPA_MAX
 
 NOISES = ("clairvoyant", "sampled")
 OBJECTIVES = ("reward", "e_lat")
@@ -57,20 +57,26 @@ class OracleSettings:
 
 
 class Oracle:
-    """Picks each interval's (kappa, n_u) for ``env`` (an ``adapt=both`` environment of the SNMPC) by trying the
-    grid; ``seed`` seeds the sampled draws. ``choose`` returns the action and every candidate's score."""
+    """Picks each interval's (kappa, n_u) for ``env`` (an environment of the SNMPC with PCE samples) by trying the
+    grid; ``seed`` seeds the sampled draws. ``choose`` returns the action and every candidate's score. Where the
+    environment adapts one of the two (``adapt=kappa`` or ``uph``), the other keeps its fixed value in every candidate,
+    and that dimension of the settings' grid is not used."""
 
     def __init__(self, env: AsnmpcEnv, settings: OracleSettings, seed: int = 0) -> None:
-        if env.codec.mode != "both" or not env.mpc.stochastic:
-            raise UserError("asnmpc-oracle: expected the SNMPC with PCE samples adapting kappa and n_u (controller=snmpc, adapt=both)")
+        adapted = ADAPTED[env.codec.mode]
+        if not adapted or not env.mpc.stochastic:
+            raise UserError("asnmpc-oracle: expected the SNMPC with PCE samples adapting kappa, n_u or both (controller=snmpc, "
+                            f"adapt=both, kappa or uph; got adapt={env.codec.mode})")
         settings.check(env.codec.n_p)
         self.env, self.s, self.seed = env, settings, seed
-        self.default = self.action(env.codec.kappa, env.codec.n_u)
+        c = env.codec
+        kappas, n_us = (settings.kappa if "kappa" in adapted else [c.kappa]), (settings.n_u if "n_u" in adapted else [c.n_u])
+        self.grid = [(float(k), int(n)) for k in kappas for n in n_us]
+        self.default = self.action(c.kappa, c.n_u)
 
-    @staticmethod
-    def action(kappa: float, n_u: int) -> np.ndarray:
-        """The ``both`` action of (kappa, n_u)."""
-        return np.array([int(round(kappa * 10)), n_u - 1])
+    def action(self, kappa: float, n_u: int) -> np.ndarray:
+        """The environment's action of (kappa, n_u)."""
+        return self.env.codec.encode(kappa, n_u)
 
     def score(self, action: np.ndarray, draw: int | None = None) -> float:
         """The objective of ``action`` for the next interval and the static default after it (from the state
@@ -92,7 +98,7 @@ class Oracle:
         """The best candidate's action and each candidate's (kappa, n_u, score); the environment is as it was."""
         snap = self.env.snapshot()
         scores = []
-        for kappa, n_u in self.s.grid:
+        for kappa, n_u in self.grid:
             action = self.action(kappa, n_u)
             draws = [None] if self.s.noise == "clairvoyant" else range(self.s.draws)
             values = []

@@ -71,6 +71,18 @@ class ActionCodec:
             return self.kappa, int(a[0]) + 1
         return self.kappa, self.n_u
 
+    def encode(self, kappa: float, n_u: int) -> np.ndarray:
+        """The action that ``decode`` maps to (``kappa``, ``n_u``): kappa on the 0.1 grid, n_u in nodes; a value this
+        mode does not adapt must be its fixed one. With ``choose_estimate``, the assumption is chosen. A one-dimensional
+        space's action is a 0-d array, as the policy predicts it."""
+        wanted = {"kappa": kappa, "n_u": n_u}
+        if any(wanted[name] != getattr(self, name) for name in wanted.keys() - set(ADAPTED[self.mode])):
+            raise ValueError(f"adapt={self.mode} keeps kappa {self.kappa:g} and n_u {self.n_u}: no action gives ({kappa:g}, {n_u})")
+        i_kappa, i_n_u = int(round(kappa * 10)), int(n_u) - 1
+        base = {"both": [i_kappa, i_n_u], "kappa": [i_kappa], "uph": [i_n_u], "none": [0]}[self.mode]
+        action = np.array(base + [0] if self.choose_estimate else base)
+        return action.reshape(()) if len(action) == 1 else action
+
     def estimate_chosen(self, action) -> bool:
         """Whether ``action`` makes the SNMPC assume the online estimate (``choose_estimate``; else never)."""
         return self.choose_estimate and int(np.asarray(action).ravel()[-1]) == 1
