@@ -1,0 +1,8 @@
+- adapt=kappa
+- algo=dagger
+- controller=snmpc
+- disturbance=paper
+- oracle.noise=sampled
+- oracle.objective=e_lat
+- paths.runs_dir=/work/main/runs
+- tag=il-kappa-sampled-e_lat
