@@ -46,14 +46,19 @@ class ActionCodec:
         nvec = self.nvec
         return gym.spaces.Discrete(nvec[0]) if len(nvec) == 1 else gym.spaces.MultiDiscrete(nvec)
 
+    def _indices(self, i_kappa: int, i_n_u: int) -> list[int]:
+        """This mode's action, one index per dimension, from the kappa index (kappa = 0.1 i) and the n_u index
+        (n_u - 1); with ``choose_estimate`` the last one chooses the assumption (0)."""
+        base = {"both": [i_kappa, i_n_u], "kappa": [i_kappa], "uph": [i_n_u], "none": [0]}[self.mode]
+        return base + [0] if self.choose_estimate else base
+
     def logit_offsets(self, size: float) -> np.ndarray:
         """Offsets for the policy's action logits (one block of logits per discrete dimension, concatenated,
         as SB3's categorical heads lay them out) that raise the fixed values' actions by ``size``: an
         untrained agent then picks kappa and n_u near ``kappa`` and ``n_u`` most often (kappa on the 0.1 grid)."""
         i_kappa = min(max(int(round(self.kappa / 0.1)), 0), KAPPA_STEPS - 1)
         i_n_u = min(max(self.n_u - 1, 0), self.n_p - 1)
-        raised = {"both": [i_kappa, i_n_u], "kappa": [i_kappa], "uph": [i_n_u], "none": [0]}[self.mode]
-        raised += [0] if self.choose_estimate else []  # the choice: the assumption
+        raised = self._indices(i_kappa, i_n_u)
         out = []
         for n, i in zip(self.nvec, raised, strict=True):
             b = np.zeros(n)
@@ -78,9 +83,7 @@ class ActionCodec:
         wanted = {"kappa": kappa, "n_u": n_u}
         if any(wanted[name] != getattr(self, name) for name in wanted.keys() - set(ADAPTED[self.mode])):
             raise ValueError(f"adapt={self.mode} keeps kappa {self.kappa:g} and n_u {self.n_u}: no action gives ({kappa:g}, {n_u})")
-        i_kappa, i_n_u = int(round(kappa * 10)), int(n_u) - 1
-        base = {"both": [i_kappa, i_n_u], "kappa": [i_kappa], "uph": [i_n_u], "none": [0]}[self.mode]
-        action = np.array(base + [0] if self.choose_estimate else base)
+        action = np.array(self._indices(int(round(kappa * 10)), int(n_u) - 1))
         return action.reshape(()) if len(action) == 1 else action
 
     def estimate_chosen(self, action) -> bool:
