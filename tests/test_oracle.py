@@ -91,7 +91,7 @@ def test_a_one_pair_grid_is_the_static_snmpc_bit_for_bit(tmp_path):
 
 
 def test_eval_runs_the_oracle_and_gathers_its_choices(tmp_path):
-    """``asnmpc eval --controller asnmpc-oracle-sampled-e_lat``: the study's oracle.csv is its jobs' tables, each row
+    """``asnmpc eval --controller asnmpc-oracle-sampled-e_lat``: the study's oracle.csv.gz is its jobs' tables, each row
     with its job's keys, one choice per interval."""
     from cli_run import run_cli
 
@@ -100,7 +100,7 @@ def test_eval_runs_the_oracle_and_gathers_its_choices(tmp_path):
                 f"paths.runs_dir={tmp_path}", timeout=600)
     assert r.returncode == 0, r.stderr
     (folder,) = (tmp_path / "eval").iterdir()
-    table = pd.read_csv(folder / "oracle.csv")
+    table = pd.read_csv(folder / "oracle.csv.gz")
     jobs = sorted(folder.glob("jobs/asnmpc-oracle-sampled-e_lat__*/oracle.csv"))
     assert len(jobs) == 2 and len(table) == sum(len(pd.read_csv(j)) for j in jobs)
     assert list(table.columns[:4]) == ["controller", "scenario", "track", "seed"] and set(table.seed) == {0, 1}
@@ -131,5 +131,5 @@ def test_the_ceiling_study_tables_the_oracle_against_the_default_and_the_best_st
         assert rows[rows.role == "best static pair"]["gain over best static [%]"].iloc[0] == ""
         oracle = rows[rows.role == "oracle"].iloc[0]
         assert oracle["kappa picked"] and oracle["n_u picked"].startswith(("5: ", "25: "))
-    assert (folder / "oracle.csv").is_file()
+    assert len(pd.read_csv(folder / "oracle.csv.gz"))
     assert {p.name for p in (folder / "plots").iterdir()} >= {f"{s}_monteblanco_decisions.png" for s in ("accurate", "inaccurate")}

@@ -17,6 +17,9 @@ METRICS = [k for k in SUMMARY_KEYS if k not in ("stop_reason", "lap_completed", 
 # RL environment (every SNMPC); absent for the NMPC.
 RETURN = "episode_return"
 ORACLE_COLUMNS = ["interval", "t_s", "s_m", "kappa", "n_u", "score", "chosen"]  # an oracle job's oracle.csv
+# A study's oracle jobs' tables in one, gzip-compressed: a 10-seed ceiling study's holds about 90,000 candidates,
+# 10 MB as plain CSV and a tenth of it compressed (``pandas.read_csv`` reads it as it is).
+ORACLE_TABLE = "oracle.csv.gz"
 
 
 def finished_jobs(folder: Path) -> list[Path]:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from asnmpc.analysis import plots
-from asnmpc.analysis.tables import summarize, with_interval
+from asnmpc.analysis.tables import ORACLE_TABLE, summarize, with_interval
 from asnmpc.atomic import write_atomic
 from asnmpc.experiments.build import build_track
 from asnmpc.experiments.config import compose_config
@@ -40,7 +40,7 @@ def _shares(choices: pd.DataFrame, column: str) -> str:
 def ceiling_table(runs: pd.DataFrame, oracle: pd.DataFrame, grid: list[tuple[float, int]], oracles: list[str] = ORACLES) -> pd.DataFrame:
     """Per scenario: sSNMPC, the best static pair of ``grid``, ``both`` and the oracles, each with its mean max |e_lat|,
     the paired gains over sSNMPC and over the best static pair, violations and infeasible calls, the verdict against
-    sSNMPC and, for an oracle, how often it picked each kappa and n_u (``oracle``: the study's oracle.csv)."""
+    sSNMPC and, for an oracle, how often it picked each kappa and n_u (``oracle``: the study's oracle.csv.gz)."""
     rows = []
     statics = [static_name(k, n) for k, n in grid]
     for scenario in SCENARIOS:
@@ -108,7 +108,7 @@ def run_ceiling(study: dict, base: list[str], seeds: int, quick: bool, resume, e
     jobs.sort(key=lambda j: _job_order(j.controller))  # a stopped study has the cheap rows of both scenarios first
     folder = open_study("ablate", base, study, TRACK, resume)
     runs, summary = evaluate(jobs, base, folder, executor, workers, address)
-    chosen = pd.read_csv(folder / "oracle.csv") if (folder / "oracle.csv").is_file() else pd.DataFrame()
+    chosen = pd.read_csv(folder / ORACLE_TABLE) if (folder / ORACLE_TABLE).is_file() else pd.DataFrame()
     table = ceiling_table(runs, chosen, cfg.oracle.grid, oracles)
     write_atomic(folder / "ceiling.csv", lambda p: table.to_csv(p, index=False))
     draw_decisions(folder, runs, base, oracles)

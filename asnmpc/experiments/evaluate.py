@@ -17,7 +17,7 @@ from asnmpc.experiments.config import compose_config, to_yaml
 from asnmpc.experiments.executor import check_executor, run_all
 from asnmpc.experiments.jobs import Job, is_oracle, run_job
 from asnmpc.experiments.rundir import collect_meta, persistent_run_folder, write_provenance
-from asnmpc.analysis.tables import REFERENCE, collect_oracle, collect_runs, recovery, summarize
+from asnmpc.analysis.tables import ORACLE_TABLE, REFERENCE, collect_oracle, collect_runs, recovery, summarize
 from asnmpc.vehicle.ggv import Ggv
 
 PLAN = "plan.json"  # what a study runs (``open_study``)
@@ -99,7 +99,7 @@ def execute(jobs: list[Job], base: list[str], folder: Path, executor: str, worke
 
 def write_tables(folder: Path, reference: str = REFERENCE) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``runs.csv``, ``summary.csv`` (gains paired against ``reference``), with an ``-est`` controller ``recovery.csv``, and
-    with an oracle ``oracle.csv`` (every oracle job's candidates and choices)."""
+    with an oracle ``oracle.csv.gz`` (every oracle job's candidates and choices)."""
     runs = collect_runs(folder / "jobs")
     summary = summarize(runs, reference)
     write_atomic(folder / "runs.csv", lambda p: runs.to_csv(p, index=False))
@@ -109,7 +109,7 @@ def write_tables(folder: Path, reference: str = REFERENCE) -> tuple[pd.DataFrame
         write_atomic(folder / "recovery.csv", lambda p: rec.to_csv(p, index=False))
     oracle = collect_oracle(folder / "jobs")
     if len(oracle):
-        write_atomic(folder / "oracle.csv", lambda p: oracle.to_csv(p, index=False))
+        write_atomic(folder / ORACLE_TABLE, lambda p: oracle.to_csv(p, index=False, compression="gzip"))
     return runs, summary
 
 
