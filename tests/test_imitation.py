@@ -135,9 +135,14 @@ def test_train_algo_dagger_runs_end_to_end_and_agents_status_reads_it(tmp_path, 
     final, second = (PPO.load(str(path), device="cpu").policy.state_dict() for path in (folder / "policy.zip", folder / "evaluated" / rounds[1]))
     assert all(torch.equal(final[k], second[k]) for k in final)  # the last round's policy is the final one
     assert "DAgger: one row per fit" in r.stdout
-    status = run_cli("agents", "status", str(folder))
-    assert status.returncode == 0, status.stderr
-    assert "2 of 2" in status.stdout and "dagger" in status.stdout
+    from asnmpc.experiments.agents import ship
+
+    shipped = ship(folder, "il", tmp_path / "agents")  # a shipped DAgger agent keeps its run's record
+    pd.testing.assert_frame_equal(pd.read_parquet(shipped / DATASET), data)
+    for where in (folder, shipped):
+        status = run_cli("agents", "status", str(where))
+        assert status.returncode == 0, status.stderr
+        assert "2 of 2" in status.stdout and "dagger" in status.stdout and f"{len(data)}" in status.stdout
 
 
 @pytest.mark.parametrize("bad, needle", [(["algo.iterations=0"], "algo.iterations: expected >= 1"),

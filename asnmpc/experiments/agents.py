@@ -12,14 +12,16 @@ from omegaconf import OmegaConf
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError, read_json
+from asnmpc.rl.imitation import DATASET, FITS, PROGRESS
 from asnmpc.rl.policy import LAYOUT, load_model
 from asnmpc.rl.records import MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau, steps_per_hour
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
-# What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present.
+# What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present: a PPO
+# run's evaluations and episodes, a DAgger run's data set, fits and position, so the agent resumes as its run would.
 AGENT_MARK = "agent.json"  # in a shipped agent's folder: which of the run's policies its policy.zip is
 RECORD = ("config.yaml", "overrides.yaml", "meta.json", "train.json", LAYOUT, "eval.csv", "eval.json", "monitor.monitor.csv",
-          "learning_curve.png", "checkpoints/last.zip", "checkpoints/state.json")
+          "learning_curve.png", "checkpoints/last.zip", "checkpoints/state.json", DATASET, FITS, PROGRESS)
 
 
 def shipped_policy(name: str) -> Path:
