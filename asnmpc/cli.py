@@ -387,12 +387,13 @@ def train(
     folder = run_training(cfg, node, ov, n_envs, resume, total_steps=steps, say=console.print, executor=executor, address=address,
                           resume_from=from_)
     from asnmpc.experiments.agents import plateau_verdict, policy_files, training_status
+    from asnmpc.rl.records import DATASET, FITS
 
-    if cfg.algo.name == "dagger" or (resume is not None and (folder / "dagger.csv").is_file()):
+    if cfg.algo.name == "dagger" or (resume is not None and (folder / FITS).is_file()):
         import pandas as pd
 
-        console.print(_table("DAgger: one row per fit", pd.read_csv(folder / "dagger.csv").to_dict("records")))
-        console.print(f"policy: {folder / 'policy.zip'}; data set: {folder / 'dataset.parquet'}; run folder: {folder}")
+        console.print(_table("DAgger: one row per fit", pd.read_csv(folder / FITS).to_dict("records")))
+        console.print(f"policy: {folder / 'policy.zip'}; data set: {folder / DATASET}; run folder: {folder}")
         return
     best, final = policy_files(folder)
     console.print(f"policy: {folder / final} (best: {folder / best}); run folder: {folder}")

@@ -12,9 +12,9 @@ from omegaconf import OmegaConf
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import UserError, read_json
-from asnmpc.rl.imitation import DATASET, FITS, PROGRESS
 from asnmpc.rl.policy import LAYOUT, load_model
-from asnmpc.rl.records import MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, Plateau, plateau, steps_per_hour
+from asnmpc.rl.records import (DATASET, FITS, MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, PROGRESS, Plateau, plateau,
+                                steps_per_hour)
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present: a PPO
@@ -98,11 +98,11 @@ def score_text(score: float, by_return: bool) -> str:
 def dagger_status(folder: Path) -> dict | None:
     """Where a DAgger run (``train --algo dagger``) stands: its rounds, labels and last fit; None for another run."""
     folder = Path(folder)
-    if not (folder / "dagger.csv").is_file() and not (folder / "checkpoints" / "dagger.json").is_file():
+    if not (folder / FITS).is_file() and not (folder / PROGRESS).is_file():
         return None
     rounds, episodes = run_setting(folder, "algo.iterations"), run_setting(folder, "algo.episodes")
-    at = read_json(folder / "checkpoints" / "dagger.json", "iteration") if (folder / "checkpoints" / "dagger.json").is_file() else {}
-    fits = pd.read_csv(folder / "dagger.csv") if (folder / "dagger.csv").is_file() else pd.DataFrame()
+    at = read_json(folder / PROGRESS, "iteration") if (folder / PROGRESS).is_file() else {}
+    fits = pd.read_csv(folder / FITS) if (folder / FITS).is_file() else pd.DataFrame()
     record = {"algorithm": "dagger", "rounds fitted": f"{len(fits)} of {rounds}",
               "episodes of the current round": f"{at.get('episode', 0)} of {episodes}" if len(fits) < (rounds or 0) else "done",
               "labels": int(fits.labels.iloc[-1]) if len(fits) else 0}

@@ -26,10 +26,7 @@ from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import read_json
 from asnmpc.rl.env import AsnmpcEnv
 from asnmpc.rl.oracle import Oracle
-
-DATASET = "dataset.parquet"  # one row per labelled interval: round, episode, step, observation, the oracle's action, scores
-FITS = "dagger.csv"  # one row per fit
-PROGRESS = "checkpoints/dagger.json"  # the episodes of the current round recorded so far
+from asnmpc.rl.records import DATASET, FITS, PROGRESS
 
 
 @dataclass

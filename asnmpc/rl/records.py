@@ -1,5 +1,5 @@
 """A training's records that are read without torch: the layout of SB3's monitor CSV, ``eval.csv`` (one row per
-evaluation) and the stopping rule over its scores."""
+evaluation), the stopping rule over its scores, and the names of a DAgger run's records."""
 
 from __future__ import annotations
 
@@ -13,6 +13,11 @@ import pandas as pd
 from asnmpc.atomic import write_text_atomic
 
 MONITOR_HEADER_LINES = 2  # SB3's monitor CSV: a JSON comment line and the column names, then one row per episode
+
+# A DAgger run's records (``train --algo dagger``, rl/imitation.py), relative to its run folder.
+DATASET = "dataset.parquet"  # one row per labelled interval: round, episode, step, observation, the oracle's action, scores
+FITS = "dagger.csv"  # one row per fit
+PROGRESS = "checkpoints/dagger.json"  # the episodes of the current round recorded so far
 
 
 # The agents issue's stopping rule: train until no evaluation of the last 25 % of the steps beat the best, and
