@@ -175,21 +175,25 @@ def agents_select(
     workers: Optional[int] = typer.Option(None, help="Local workers (default: the number of cores)."),
     address: Optional[str] = typer.Option(None, help="Ray cluster address (default: start a local Ray)."),
     resume: Optional[Path] = typer.Option(None, help="Finish an interrupted select folder; the same options."),
+    reference: Optional[str] = typer.Option(None, help="The controller each policy is paired against, one of eval's "
+                                            "(default: asnmpc, the shipped both agent), e.g. ssnmpc-k0-n5 for a static pair."),
     overrides: Optional[list[str]] = OverridesArg,
 ) -> None:
-    """Judge a training's kept policies on more seeds, each paired against the shipped both agent: select.csv, best first."""
+    """Judge a training's kept policies on more seeds, each paired against a reference (default: the shipped both
+    agent): select.csv, best first."""
     from asnmpc.analysis.tables import with_interval
     from asnmpc.experiments.select import CANDIDATE, REFERENCE_CONTROLLER, select
 
+    reference = reference or REFERENCE_CONTROLLER
     folder, summary, ranked = select(run, list(scenario), seeds, first_seed, from_step, track, list(overrides or []),
-                                     executor, workers, address, resume)
+                                     executor, workers, address, resume, reference=reference)
     shown = [{"candidate": r.controller, "scenario": r.scenario, "max |e_lat| [m]": f"{r.max_abs_e_lat_m:.3f}",
               "violations": r.constraint_violations,
               "gain [%]": with_interval(r.improvement_max_e_lat_pct, r.improvement_ci_lo, r.improvement_ci_hi),
               "violations difference": with_interval(r.violations_diff, r.violations_diff_ci_lo, r.violations_diff_ci_hi),
               "verdict": r.verdict, "return difference": with_interval(r.return_diff, r.return_diff_ci_lo, r.return_diff_ci_hi, spec="+.2f")}
              for r in summary.itertuples()]
-    console.print(_table(f"agents select: each kept policy paired by seed against {REFERENCE_CONTROLLER} (both) over seeds "
+    console.print(_table(f"agents select: each kept policy paired by seed against {reference} over seeds "
                          f"{first_seed}-{first_seed + seeds - 1}, with 95 % intervals", shown))
     best = ranked.iloc[0]
     console.print(f"best by the mean return difference over the scenarios: {CANDIDATE}{int(best.step)} ({best.mean_return_diff:+.2f}), "

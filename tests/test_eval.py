@@ -423,3 +423,27 @@ def test_agents_select_pairs_each_kept_policy_against_the_shipped_agent(tmp_path
     runs = pd.read_csv(folder / "runs.csv")
     assert sorted(set(runs.controller)) == ["asnmpc", "step-0", "step-4096"] and set(runs.seed) == {100, 101}
     assert "best by the mean return difference" in r.stdout
+
+
+def test_a_selection_against_another_reference_runs_its_candidates_as_the_agent():
+    """With ``--reference`` a static pair, the reference's jobs run that controller and every candidate the
+    adaptive SNMPC with its own policy; the ranking leaves the reference out and orders the candidates by their
+    return paired by seed against it (differences worked out by hand)."""
+    from pathlib import Path
+
+    from asnmpc.experiments.select import AGENT_CONTROLLER, rank, selection_jobs
+
+    kept = {0: Path("evaluated/0.zip"), 4096: Path("evaluated/4096.zip")}
+    jobs = selection_jobs(kept, ["accurate"], "oval", [1, 2], reference="ssnmpc-k0-n5")
+    assert [(j.controller, j.name, j.policy) for j in jobs if j.seed == 1] == [
+        ("ssnmpc-k0-n5", "ssnmpc-k0-n5", None), (AGENT_CONTROLLER, "step-0", "evaluated/0.zip"),
+        (AGENT_CONTROLLER, "step-4096", "evaluated/4096.zip")]
+    returns = {"ssnmpc-k0-n5": [10.0, 20.0], "step-0": [9.0, 19.0], "step-4096": [13.0, 21.0]}
+    runs = pd.DataFrame([{"controller": c, "scenario": "accurate", "track": "oval", "seed": s, "max_abs_e_lat_m": 1.0,
+                          "rms_e_lat_m": 0.1, "p95_abs_e_lat_m": 0.1, "max_abs_e_v_mps": 1.0, "infeasible_calls": 0,
+                          "constraint_violations": 0, "solve_ms_mean": 1.0, "solve_ms_p99": 2.0, "lap_completed": True,
+                          "lap_time_s": 100.0, "stop_reason": "duration", "episode_return": r}
+                         for c, rs in returns.items() for s, r in zip((1, 2), rs)])
+    ranked = rank(summarize(runs, reference="ssnmpc-k0-n5"), "ssnmpc-k0-n5")
+    assert ranked.step.tolist() == [4096, 0]
+    assert ranked.mean_return_diff.tolist() == pytest.approx([2.0, -1.0])  # (3 + 1) / 2 and (-1 - 1) / 2

@@ -1,5 +1,6 @@
 """``asnmpc agents select``: a training's kept policies (``ppo.keep_evaluated``) judged on more seeds than the
-few episodes that picked its ``best.zip``, each paired by seed against a shipped agent.
+few episodes that picked its ``best.zip``, each paired by seed against a reference controller (the shipped both
+agent by default, or any other, e.g. the best static pair).
 
 Every candidate runs as the adaptive SNMPC with its own policy file (``Job.label`` ``step-<n>``) beside the
 reference on the same seeds, scenarios and track. The candidates are ranked by their mean return difference
@@ -21,7 +22,8 @@ from asnmpc.experiments.jobs import Job, validate
 from asnmpc.rl.selection import EVALUATED_DIR
 
 CANDIDATE = "step-"  # a candidate's label: this and its step
-REFERENCE_CONTROLLER = "asnmpc"  # the shipped both agent
+AGENT_CONTROLLER = "asnmpc"  # the controller every candidate runs as, with its own policy file
+REFERENCE_CONTROLLER = AGENT_CONTROLLER  # the default reference: the shipped both agent
 
 
 def candidates(run: Path, from_step: int = 0) -> dict[int, Path]:
@@ -34,9 +36,9 @@ def candidates(run: Path, from_step: int = 0) -> dict[int, Path]:
 
 
 def selection_jobs(kept: dict[int, Path], scenarios: list[str], track: str, seeds: list[int], reference: str = REFERENCE_CONTROLLER) -> list[Job]:
-    """The reference's jobs, then each candidate's on the same scenarios and seeds."""
+    """The reference's jobs, then each candidate's (the adaptive SNMPC with its policy) on the same scenarios and seeds."""
     jobs = [Job(reference, sc, track, s) for sc in scenarios for s in seeds]
-    return jobs + [Job(reference, sc, track, s, str(path), f"{CANDIDATE}{n}") for n, path in kept.items() for sc in scenarios for s in seeds]
+    return jobs + [Job(AGENT_CONTROLLER, sc, track, s, str(path), f"{CANDIDATE}{n}") for n, path in kept.items() for sc in scenarios for s in seeds]
 
 
 def rank(summary: pd.DataFrame, reference: str = REFERENCE_CONTROLLER) -> pd.DataFrame:
@@ -53,19 +55,20 @@ def rank(summary: pd.DataFrame, reference: str = REFERENCE_CONTROLLER) -> pd.Dat
 
 
 def select(run: Path, scenarios: list[str], seeds: int, first_seed: int, from_step: int, track: str | None, base: list[str],
-           executor: str, workers: int | None, address: str | None, resume: Path | None, show: bool = True) -> tuple[Path, pd.DataFrame, pd.DataFrame]:
+           executor: str, workers: int | None, address: str | None, resume: Path | None, show: bool = True,
+           reference: str = REFERENCE_CONTROLLER) -> tuple[Path, pd.DataFrame, pd.DataFrame]:
     """Judge the kept policies of ``run`` in a new ``runs/select/`` folder (or finish ``resume``): its
-    ``runs.csv``, ``summary.csv`` (paired against the reference) and ``select.csv`` (``rank``, with each
-    candidate's policy file)."""
+    ``runs.csv``, ``summary.csv`` (paired against ``reference``, a controller name of ``eval``) and ``select.csv``
+    (``rank``, with each candidate's policy file)."""
     seed_list = seed_range(seeds, first_seed)
     kept = candidates(run, from_step)
     track = track or load_config(Path(run) / "config.yaml")[0].track.name
-    jobs = validate(selection_jobs(kept, scenarios, track, seed_list), base)
+    jobs = validate(selection_jobs(kept, scenarios, track, seed_list, reference), base)
     spec = {"run": str(run), "candidates": {str(n): str(p) for n, p in kept.items()}, "scenarios": list(scenarios), "track": track,
-            "seeds": seed_list, "executor": executor}
+            "seeds": seed_list, "reference": reference, "executor": executor}
     folder = open_study("select", base, spec, Path(run).name, resume)
     execute(jobs, base, folder, executor, workers, address, show)
-    _, summary = write_tables(folder, REFERENCE_CONTROLLER)
-    ranked = rank(summary).assign(policy=lambda t: [str(kept[n]) for n in t.step])
+    _, summary = write_tables(folder, reference)
+    ranked = rank(summary, reference).assign(policy=lambda t: [str(kept[n]) for n in t.step])
     write_atomic(folder / "select.csv", lambda p: ranked.to_csv(p, index=False))
     return folder, summary, ranked
