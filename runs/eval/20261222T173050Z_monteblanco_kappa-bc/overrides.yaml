@@ -1,0 +1,2 @@
+- paths.runs_dir=/work/main/runs
+- tag=kappa-bc
