@@ -73,11 +73,18 @@ def test_recovery_of_the_inaccurate_assumptions_loss():
     assert (r.violations_inaccurate, r.violations_estimated, r.violations_accurate) == (10.0, 4.0, 11.0)
 
 
+def run_row(controller: str, scenario: str, seed: int, max_abs_e_lat_m: float, constraint_violations: int = 0,
+            track: str = "monteblanco", **extra) -> dict:
+    """One synthetic row of a ``runs.csv``: the given values, every other metric at a fixed one."""
+    return {"controller": controller, "scenario": scenario, "track": track, "seed": seed, "max_abs_e_lat_m": max_abs_e_lat_m,
+            "rms_e_lat_m": 0.1, "p95_abs_e_lat_m": 0.1, "max_abs_e_v_mps": 1.0, "infeasible_calls": 0,
+            "constraint_violations": constraint_violations, "solve_ms_mean": 1.0, "solve_ms_p99": 2.0, "lap_completed": True,
+            "lap_time_s": 100.0, "stop_reason": "duration", **extra}
+
+
 def test_summary_gain_is_paired_by_seed():
     runs = pd.DataFrame([
-        {"controller": c, "scenario": "accurate", "track": "x", "seed": s, "max_abs_e_lat_m": v, "rms_e_lat_m": 0.1, "p95_abs_e_lat_m": 0.1,
-         "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": n, "solve_ms_mean": 1.0, "solve_ms_p99": 2.0,
-         "lap_completed": True, "lap_time_s": 100.0, "stop_reason": "duration"}
+        run_row(c, "accurate", s, v, n, track="x")
         for c, vals, viol in (("ssnmpc", [1.0, 2.0], [3, 5]), ("asnmpc", [0.5, 1.0, 100.0], [4, 9, 1000]))
         for s, (v, n) in enumerate(zip(vals, viol))])
     sm = summarize(runs).set_index("controller")  # asnmpc's seed 2 has no ssnmpc partner: it must not count
@@ -140,9 +147,7 @@ def test_the_report_judges_each_variant_agent_against_the_standard_one(tmp_path,
     from asnmpc.analysis.report import VARIANTS, write_report
 
     def run(c, sc, s, e, v):
-        return {"controller": c, "scenario": sc, "track": "monteblanco", "seed": s, "max_abs_e_lat_m": e, "rms_e_lat_m": 0.1,
-                "p95_abs_e_lat_m": 0.1, "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": v, "solve_ms_mean": 1.0,
-                "solve_ms_p99": 2.0, "lap_completed": True, "lap_time_s": 100.0, "stop_reason": "duration", "duration_s": 110.0}
+        return run_row(c, sc, s, e, v, duration_s=110.0)
 
     e = [1.0, 1.5, 2.0, 1.2]
     runs = pd.DataFrame([run("asnmpc", "inaccurate", s, x, 10 + s) for s, x in enumerate(e)]
@@ -183,9 +188,7 @@ def test_a_scenario_run_once_pairs_with_every_seed_of_the_other(tmp_path):
     from asnmpc.analysis.tables import with_interval
 
     def run(sc, s, e):
-        return {"controller": "asnmpc", "scenario": sc, "track": "monteblanco", "seed": s, "max_abs_e_lat_m": e, "rms_e_lat_m": 0.1,
-                "p95_abs_e_lat_m": 0.1, "max_abs_e_v_mps": 1.0, "infeasible_calls": 0, "constraint_violations": 1, "solve_ms_mean": 1.0,
-                "solve_ms_p99": 2.0, "lap_completed": True, "lap_time_s": 100.0, "stop_reason": "duration", "duration_s": 110.0}
+        return run_row("asnmpc", sc, s, e, 1, duration_s=110.0)
 
     accurate = [1.2, 1.5, 1.1]
     runs = pd.DataFrame([run("nominal", 0, 1.0)] + [run("accurate", s, e) for s, e in enumerate(accurate)])
@@ -439,10 +442,7 @@ def test_a_selection_against_another_reference_runs_its_candidates_as_the_agent(
         ("ssnmpc-k0-n5", "ssnmpc-k0-n5", None), (AGENT_CONTROLLER, "step-0", "evaluated/0.zip"),
         (AGENT_CONTROLLER, "step-4096", "evaluated/4096.zip")]
     returns = {"ssnmpc-k0-n5": [10.0, 20.0], "step-0": [9.0, 19.0], "step-4096": [13.0, 21.0]}
-    runs = pd.DataFrame([{"controller": c, "scenario": "accurate", "track": "oval", "seed": s, "max_abs_e_lat_m": 1.0,
-                          "rms_e_lat_m": 0.1, "p95_abs_e_lat_m": 0.1, "max_abs_e_v_mps": 1.0, "infeasible_calls": 0,
-                          "constraint_violations": 0, "solve_ms_mean": 1.0, "solve_ms_p99": 2.0, "lap_completed": True,
-                          "lap_time_s": 100.0, "stop_reason": "duration", "episode_return": r}
+    runs = pd.DataFrame([run_row(c, "accurate", s, 1.0, track="oval", episode_return=r)
                          for c, rs in returns.items() for s, r in zip((1, 2), rs)])
     ranked = rank(summarize(runs, reference="ssnmpc-k0-n5"), "ssnmpc-k0-n5")
     assert ranked.step.tolist() == [4096, 0]
