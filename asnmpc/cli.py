@@ -153,8 +153,9 @@ def agents_status(
     window: float = typer.Option(0.25, help="The stopping rule's window: the share of the last steps in which no evaluation beat the best."),
 ) -> None:
     """How a training stands: its checkpoint, its best evaluation, and whether it has plateaued (the agents issue's rule)."""
-    from asnmpc.experiments.agents import dagger_status, plateau_verdict, training_status
+    from asnmpc.experiments.agents import check_window, dagger_status, plateau_verdict, training_status
 
+    check_window(window)  # also for a DAgger run, which has no stopping rule to apply it to
     if (record := dagger_status(folder)) is not None:
         console.print(_table(f"training: {folder}", [{"item": k, "value": v} for k, v in record.items()]))
         return

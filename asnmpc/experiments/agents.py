@@ -113,13 +113,18 @@ def dagger_status(folder: Path) -> dict | None:
     return record
 
 
+def check_window(window: float) -> None:
+    """Refuse a stopping-rule window that is not a fraction of the steps in [0, 1)."""
+    if not 0.0 <= window < 1.0:
+        raise UserError(f"--window: expected a fraction of the steps in [0, 1), got {window}")
+
+
 def training_status(folder: Path, min_steps: int = PLATEAU_MIN_STEPS, window: float = PLATEAU_WINDOW) -> tuple[Plateau, dict]:
     """Where the training in ``folder`` (a run folder or a shipped agent) stands: the stopping rule on its
     ``eval.csv`` over the steps of its checkpoint (or of its last evaluation), and a record of the checkpoint,
     the evaluations and the training episodes."""
     folder = Path(folder)
-    if not 0.0 <= window < 1.0:
-        raise UserError(f"--window: expected a fraction of the steps in [0, 1), got {window}")
+    check_window(window)
     path = folder / "eval.csv"
     if not path.is_file():
         raise UserError(f"{folder}: no eval.csv (expected a training run folder or a shipped agent with evaluations)")

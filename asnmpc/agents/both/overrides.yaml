@@ -1,8 +1,7 @@
-- adapt=both
+- algo=dagger
 - controller=snmpc
 - disturbance=paper
-- ppo.total_steps=100000
-- ppo.init_logit=2
-- ppo.eval_every=4096
-- ppo.checkpoint_every=512
-- tag=init2
+- oracle.noise=sampled
+- oracle.objective=e_lat
+- algo.iterations=1
+- tag=il-sampled-e_lat-bc

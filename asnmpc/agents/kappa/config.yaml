@@ -123,6 +123,7 @@ controller:
     sideslip_max_rad: 0.6
     v_lon_min_mps: 1.0
     heading_curvature: true
+    globalization: line-search
     line_search_steps: 3
     qp_iter_limit: 500
     qp_time_limit_s: 0.02
@@ -130,6 +131,7 @@ controller:
     compile: true
     cflags:
     - -O3
+    - -march=native
     - -fno-math-errno
     - -fno-trapping-math
     - -fassociative-math
@@ -140,6 +142,8 @@ adapt:
 rl:
   switch_fraction: 0.8
   reward_A: 1.0
+  reward_violated: 0.0
+  reward_violated_mode: replace
   sigma_lat_m: 1.0
   truncate_on_infeasible: true
   time_limit_s: 150.0
@@ -149,6 +153,14 @@ rl:
   tracks: []
   assumption_factor: []
   assumption_redraw: episode
+  assumption_scenarios: []
+  assumption_scenario_share: 0.5
+  observe_estimate: false
+  choose_estimate: false
+  kappa_schedule:
+    track: ''
+    spans: []
+    kappa: 0.0
 ppo:
   name: default
   learning_rate: 0.0007
@@ -162,16 +174,48 @@ ppo:
   net_arch:
   - 64
   - 64
-  total_steps: 100000
+  total_steps: 8192
   checkpoint_every: 1000
   eval_every: 2000
   eval_episodes: 3
+  eval_scenarios: []
   eval_early_stop_penalty_m: 10.0
+  eval_violation_penalty_m: 0.0
+  eval_infeasible_penalty_m: 0.0
+  eval_score: e_lat
+  keep_evaluated: false
   init_logit: 2.0
+  init_policy: ''
+algo:
+  iterations: 1
+  episodes: 2
+  beta: 1.0
+  decay: 0.5
+  epochs: 50
+  batch_size: 64
+  learning_rate: 0.001
+  name: dagger
+oracle:
+  noise: sampled
+  draws: 4
+  objective: e_lat
+  lookahead: 2
+  kappa:
+  - 0.0
+  - 0.2
+  - 0.4
+  - 0.7
+  - 1.0
+  - 1.5
+  n_u:
+  - 5
+  - 15
+  - 25
+  - 38
 paths:
-  runs_dir: ''
+  runs_dir: /work/main/runs
   tracks_dir: ''
   cache_dir: ''
 seed: 0
-tag: authors
+tag: il-kappa-sampled-e_lat-bc
 scenario: ''

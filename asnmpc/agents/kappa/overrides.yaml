@@ -1,5 +1,9 @@
 - adapt=kappa
+- algo=dagger
 - controller=snmpc
 - disturbance=paper
-- ppo.total_steps=100000
-- tag=authors
+- oracle.noise=sampled
+- oracle.objective=e_lat
+- algo.iterations=1
+- tag=il-kappa-sampled-e_lat-bc
+- paths.runs_dir=/work/main/runs
