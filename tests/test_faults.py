@@ -203,7 +203,7 @@ def test_a_checkpoint_that_is_not_a_zip_is_one_line(tmp_path):
 
 
 def test_a_checkpoint_of_another_shape_stops_the_started_workers(tmp_path):
-    """both's checkpoint in uph's run folder: its action space is not uph's, which shows only once the workers run."""
+    """both-robust's checkpoint in uph's run folder: its action space is not uph's, which shows only once the workers run."""
     run = tmp_path / PPO_AGENT
     shutil.copytree(AGENTS_DIR / PPO_AGENT, run)
     shutil.copy2(AGENTS_DIR / "both-robust" / "checkpoints" / "last.zip", run / "checkpoints" / "last.zip")
