@@ -725,6 +725,29 @@ def test_an_evaluation_of_an_agent_that_observes_the_estimate_runs_the_estimator
     assert cfg.rl.choose_estimate and cfg.controller.sigma_assumption == "fixed"
 
 
+def test_a_policy_trained_around_other_static_values_runs_with_them(tmp_path):
+    """A policy whose layout holds kappa 0, n_u 5 (its training's controller.mpc) gets those values in its job, and
+    passes the layout check, while sSNMPC in the same evaluation keeps its own; a base override of either stays."""
+    import shutil
+
+    from asnmpc.experiments.agents import shipped_policy
+    from asnmpc.experiments.env_factory import evaluation_config
+    from asnmpc.experiments.jobs import Job, job_config
+    from asnmpc.rl.policy import write_layout
+
+    write_layout(tmp_path, _env("controller.mpc.N=38", "controller.mpc.kappa=0", "controller.mpc.n_u=5").layout())
+    shutil.copy(shipped_policy("both"), tmp_path / "policy.zip")
+    (cfg, _), policy = job_config(Job("asnmpc", "accurate", "monteblanco", 0, str(tmp_path / "policy.zip")), [])
+    assert (cfg.controller.mpc.kappa, cfg.controller.mpc.n_u) == (0.0, 5)
+    check_layout(policy, build_env(evaluation_config(cfg)).layout())
+    (static, _), _ = job_config(Job("ssnmpc", "accurate", "monteblanco", 0), [])
+    assert (static.controller.mpc.kappa, static.controller.mpc.n_u) == (0.42, 25)
+    (cfg, _), policy = job_config(Job("asnmpc", "accurate", "monteblanco", 0, str(tmp_path / "policy.zip")), ["controller.mpc.n_u=15"])
+    assert (cfg.controller.mpc.kappa, cfg.controller.mpc.n_u) == (0.0, 15)
+    with pytest.raises(UserError, match="layout mismatch in 'action'"):
+        check_layout(policy, build_env(evaluation_config(cfg)).layout())
+
+
 @pytest.mark.parametrize("name", ["accurate", "inaccurate", "inaccurate-high", "feasibility", "nominal"])
 def test_a_scenario_applied_to_a_config_is_the_config_composed_with_it(name):
     """``with_scenario`` on a composed config gives, field for field, the config that Hydra composes with the

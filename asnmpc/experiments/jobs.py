@@ -19,7 +19,7 @@ from asnmpc.atomic import write_atomic, write_text_atomic
 from asnmpc.errors import UserError
 from asnmpc.experiments.agents import shipped_policy
 from asnmpc.experiments.build import build_controller, build_loop, build_track, noise_free
-from asnmpc.experiments.config import AppConfig, check_effective, compose_config, to_yaml
+from asnmpc.experiments.config import AppConfig, check_effective, compose_config, override_keys, to_yaml
 from asnmpc.experiments.controllers import CONTROLLERS, ORACLE, ORACLE_PATTERN, SCHEDULED_PATTERN, STATIC_PATTERN
 from asnmpc.experiments.env_factory import build_env, evaluation_config
 from asnmpc.experiments.scenarios import scenario_overrides
@@ -140,6 +140,11 @@ def job_config(job: Job, base: list[str]):
             raise UserError(f"policy {policy}: no {LAYOUT} beside it")
         layout = read_layout(layout_file)
         ov.append(f"adapt={layout['action']['mode']}")
+        # The static values the agent was trained around, in force (and observed) until its first action; a base
+        # override of one stays, and the layout check refuses it where it differs.
+        given = override_keys(base)
+        ov += [f"controller.mpc.{key}={layout['action'][key]}" for key in ("kappa", "n_u")
+               if key in layout["action"] and f"controller.mpc.{key}" not in given]
         if {f["name"] for f in layout["observation"]} >= {name for name, _ in ESTIMATE_FIELDS}:  # an agent that observes the estimate
             ov += ["estimator=innovation", "rl.observe_estimate=true"]
         if layout["action"].get("choose_estimate"):  # an agent that chooses between the assumption and the estimate
