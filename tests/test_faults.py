@@ -49,8 +49,7 @@ def _truncate(path: Path, size: int) -> None:
 
 def test_a_truncated_checkpoint_ends_train_resume_with_one_line_and_no_workers(tmp_path):
     """Found: a last.zip cut to 2,000 bytes printed a traceback and hung, its workers outliving the command."""
-    run = tmp_path / PPO_AGENT
-    shutil.copytree(AGENTS_DIR / PPO_AGENT, run)
+    run = _copy_run(AGENTS_DIR / PPO_AGENT, tmp_path)
     before = (run / "eval.csv").read_bytes()
     _truncate(run / "checkpoints" / "last.zip", 2000)
     r = run_cli("train", "--resume", str(run), "--steps", "200000", f"paths.runs_dir={tmp_path}", timeout=180)
@@ -84,8 +83,7 @@ def test_a_damaged_policy_ends_eval_with_one_line(tmp_path, damage):
 
 @pytest.mark.parametrize("name", ["train.json"])
 def test_a_damaged_training_record_ends_train_resume_with_one_line(tmp_path, name):
-    run = tmp_path / PPO_AGENT
-    shutil.copytree(AGENTS_DIR / PPO_AGENT, run)
+    run = _copy_run(AGENTS_DIR / PPO_AGENT, tmp_path)
     (run / name).write_text('{"n_envs": ')
     r = run_cli("train", "--resume", str(run), "--steps", "200000", f"paths.runs_dir={tmp_path}", timeout=180)
     _one_error_line(r, f"{run / name}: damaged, not valid JSON", str(tmp_path))
@@ -93,8 +91,7 @@ def test_a_damaged_training_record_ends_train_resume_with_one_line(tmp_path, nam
 
 def test_a_damaged_selection_record_stops_the_started_workers(tmp_path):
     """eval.json is read after the training's workers have started: they are stopped, and the line names the file."""
-    run = tmp_path / PPO_AGENT
-    shutil.copytree(AGENTS_DIR / PPO_AGENT, run)
+    run = _copy_run(AGENTS_DIR / PPO_AGENT, tmp_path)
     (run / "eval.json").write_text("[]")
     r = run_cli("train", "--resume", str(run), "--steps", "200000", f"paths.runs_dir={tmp_path}", timeout=300)
     _one_error_line(r, f"{run / 'eval.json'}: damaged, expected a JSON object with 'best_score'", str(tmp_path))
@@ -113,8 +110,7 @@ def test_a_damaged_plan_ends_eval_resume_with_one_line(tmp_path):
 
 
 def test_a_damaged_state_ends_agents_status_with_one_line(tmp_path):
-    run = tmp_path / PPO_AGENT
-    shutil.copytree(AGENTS_DIR / PPO_AGENT, run)
+    run = _copy_run(AGENTS_DIR / PPO_AGENT, tmp_path)
     (run / "checkpoints" / "state.json").write_text("")
     r = run_cli("agents", "status", str(run), timeout=120)
     _one_error_line(r, f"{run / 'checkpoints' / 'state.json'}: damaged, not valid JSON", str(tmp_path))
@@ -183,8 +179,7 @@ def test_resuming_from_the_previous_checkpoint_gives_the_uninterrupted_training(
 
 @pytest.mark.parametrize("case", ["no previous", "unknown", "without --resume"])
 def test_a_bad_from_is_one_line(tmp_path, case):
-    run = tmp_path / PPO_AGENT
-    shutil.copytree(AGENTS_DIR / PPO_AGENT, run)
+    run = _copy_run(AGENTS_DIR / PPO_AGENT, tmp_path)
     (run / "checkpoints" / "previous.zip").unlink(missing_ok=True)
     args, needle = {"no previous": (["--resume", str(run), "--from", "previous"], "--from previous: "),
                     "unknown": (["--resume", str(run), "--from", "first"], "--from: expected one of last, previous"),
@@ -195,8 +190,7 @@ def test_a_bad_from_is_one_line(tmp_path, case):
 
 
 def test_a_checkpoint_that_is_not_a_zip_is_one_line(tmp_path):
-    run = tmp_path / PPO_AGENT
-    shutil.copytree(AGENTS_DIR / PPO_AGENT, run)
+    run = _copy_run(AGENTS_DIR / PPO_AGENT, tmp_path)
     (run / "checkpoints" / "last.zip").write_text("not a zip")
     r = run_cli("train", "--resume", str(run), "--steps", "200000", timeout=180)
     _one_error_line(r, f"checkpoint {run / 'checkpoints' / 'last.zip'}: damaged", str(tmp_path))
@@ -204,8 +198,7 @@ def test_a_checkpoint_that_is_not_a_zip_is_one_line(tmp_path):
 
 def test_a_checkpoint_of_another_shape_stops_the_started_workers(tmp_path):
     """both-robust's checkpoint in uph's run folder: its action space is not uph's, which shows only once the workers run."""
-    run = tmp_path / PPO_AGENT
-    shutil.copytree(AGENTS_DIR / PPO_AGENT, run)
+    run = _copy_run(AGENTS_DIR / PPO_AGENT, tmp_path)
     shutil.copy2(AGENTS_DIR / "both-robust" / "checkpoints" / "last.zip", run / "checkpoints" / "last.zip")
     r = run_cli("train", "--resume", str(run), "--steps", "200000", timeout=300)
     _one_error_line(r, f"checkpoint {run / 'checkpoints' / 'last.zip'}: not a readable PPO model", str(tmp_path))
