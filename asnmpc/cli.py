@@ -138,11 +138,13 @@ def agents_ship(
     run: Path = typer.Argument(..., help="A training run folder (runs/train/<folder>)."),
     name: str = typer.Option(..., "--name", help="The agent's name: both, kappa, uph, or a new one."),
     final: bool = typer.Option(False, "--final", help="Ship the run's final policy instead of its selected one (best.zip)."),
+    step: Optional[int] = typer.Option(None, "--step", help="Ship the kept policy evaluated/STEP.zip instead (a PPO run's step, "
+                                       "a DAgger run's number of labels), e.g. the one agents select ranks first."),
 ) -> None:
     """Copy a training run's selected policy (best.zip), its resumable checkpoint and record into asnmpc/agents/NAME/."""
     from asnmpc.experiments.agents import ship
 
-    dest = ship(run, name, final=final)
+    dest = ship(run, name, final=final, step=step)
     console.print(f"shipped {run} as '{name}': {dest} (continue it with: asnmpc train --resume {dest})")
 
 
@@ -198,7 +200,8 @@ def agents_select(
                          f"{first_seed}-{first_seed + seeds - 1}, with 95 % intervals", shown))
     best = ranked.iloc[0]
     console.print(f"best by the mean return difference over the scenarios: {CANDIDATE}{int(best.step)} ({best.mean_return_diff:+.2f}), "
-                  f"{best.policy}; judge it on seeds 0-19 with asnmpc eval --policy asnmpc-robust=<file>")
+                  f"{best.policy}; judge it on seeds 0-19 with asnmpc eval --policy asnmpc-robust=<file>, "
+                  f"ship it with asnmpc agents ship {run} --name <name> --step {int(best.step)}")
     console.print(f"run folder: {folder}")
 
 

@@ -426,6 +426,8 @@ def test_agents_select_pairs_each_kept_policy_against_the_shipped_agent(tmp_path
     runs = pd.read_csv(folder / "runs.csv")
     assert sorted(set(runs.controller)) == ["asnmpc", "step-0", "step-4096"] and set(runs.seed) == {100, 101}
     assert "best by the mean return difference" in r.stdout
+    first = int(ranked.index[0])  # the printed ship command names the step ranked first
+    assert f"--step {first}" in " ".join(r.stdout.split())
 
 
 def test_a_selection_against_another_reference_runs_its_candidates_as_the_agent():

@@ -498,6 +498,28 @@ def test_a_shipped_agent_folder_resumes_training(tiny_training, tmp_path):
     assert (agent / "policy.zip").read_bytes() == shipped and (agent / "final.zip").is_file() and not (agent / "best.zip").exists()
 
 
+def test_an_agent_shipped_with_a_kept_policy_keeps_it_through_a_resume(tiny_training, tmp_path):
+    """``ship(step=N)`` ships ``evaluated/N.zip`` (what ``agents select`` ranks first); a resumed training writes its
+    final policy beside it instead of over it. A step that was not kept, or both ``final`` and ``step``, is refused."""
+    from asnmpc.errors import UserError
+    from asnmpc.experiments.agents import ship
+
+    run = _copy(tiny_training[0], tmp_path)
+    with pytest.raises(UserError, match=r"no kept policy evaluated/5.zip to ship \(kept steps: \[0, 16\]\)"):
+        ship(run, "tiny-kept", tmp_path / "agents", step=5)
+    with pytest.raises(UserError, match="--final and --step"):
+        ship(run, "tiny-kept", tmp_path / "agents", final=True, step=0)
+    assert not (tmp_path / "agents" / "tiny-kept").exists()
+    agent = ship(run, "tiny-kept", tmp_path / "agents", step=0)  # the starting policy, neither the best nor the final
+    kept = (run / "evaluated" / "0.zip").read_bytes()
+    assert (agent / "policy.zip").read_bytes() == kept != (run / "policy.zip").read_bytes()
+    assert json.loads((agent / "agent.json").read_text())["policy"] == "evaluated/0.zip"
+    r = _train(tmp_path, "--resume", str(agent), "--steps", "24")
+    assert r.returncode == 0, r.stderr
+    assert (agent / "policy.zip").read_bytes() == kept and (agent / "final.zip").is_file()
+    assert f"policy: {agent / 'final.zip'}" in " ".join(r.stdout.split())
+
+
 @pytest.mark.parametrize("redraw", ["episode", "period"])
 def test_training_under_wrong_assumptions_scales_the_true_sigmas(redraw):
     """With ``rl.assumption_factor`` the SNMPC (and the agent's observation) assume the true sigmas times

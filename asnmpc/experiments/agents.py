@@ -15,6 +15,7 @@ from asnmpc.errors import UserError, read_json
 from asnmpc.rl.policy import LAYOUT, load_model
 from asnmpc.rl.records import (DATASET, FITS, MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, PROGRESS, Plateau, plateau,
                                 steps_per_hour)
+from asnmpc.rl.selection import EVALUATED_DIR
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present: a PPO
@@ -32,21 +33,24 @@ def shipped_policy(name: str) -> Path:
 def policy_files(folder: Path) -> tuple[str, str]:
     """(best, final) policy file names of a training folder: ``best.zip`` and ``policy.zip`` in a run folder and
     in an agent shipped with its final policy; ``policy.zip`` (what ``eval`` loads) and ``final.zip`` in an agent
-    shipped with its best."""
+    shipped with its best; ``best.zip`` and ``final.zip`` in an agent shipped with a kept policy, which stays."""
     mark = Path(folder) / AGENT_MARK
-    shipped_best = mark.is_file() and json.loads(mark.read_text()).get("policy") != "policy.zip"
-    return ("policy.zip", "final.zip") if shipped_best else ("best.zip", "policy.zip")
+    shipped = json.loads(mark.read_text()).get("policy") if mark.is_file() else "policy.zip"
+    if shipped == "policy.zip":
+        return "best.zip", "policy.zip"
+    return ("policy.zip", "final.zip") if shipped == "best.zip" else ("best.zip", "final.zip")
 
 
-def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = False) -> Path:
+def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = False, step: int | None = None) -> Path:
     """Copy the training run ``run`` into ``agents_dir/name`` (replacing what was there); returns the folder.
 
     ``policy.zip`` is the run's ``best.zip`` (the multi-seed evaluation's choice) when it has one, or with
     ``final`` the run's final policy (its ``policy.zip``: where the selection's score is not the criterion the
-    agent is judged by). The
-    checkpoint and ``config.yaml`` make the folder a training run itself: ``train --resume`` continues it,
-    keeping ``policy.zip`` the best evaluation's policy and writing the final one as ``final.zip``, or, shipped
-    ``final``, writing the final one as ``policy.zip`` and a better evaluation's as ``best.zip`` (``policy_files``).
+    agent is judged by), or with ``step`` its kept policy ``evaluated/<step>.zip`` (as ``agents select`` ranks
+    them). The checkpoint and ``config.yaml`` make the folder a training run itself: ``train --resume`` continues
+    it, keeping ``policy.zip`` the best evaluation's policy and writing the final one as ``final.zip``, or, shipped
+    ``final``, writing the final one as ``policy.zip`` and a better evaluation's as ``best.zip``, or, shipped a
+    kept policy, keeping it and writing the others as ``final.zip`` and ``best.zip`` (``policy_files``).
     """
     run = Path(run)
     for need in ("config.yaml", "train.json", LAYOUT, "checkpoints/last.zip"):
@@ -54,9 +58,17 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = Fals
             raise UserError(f"{run}: not a training run folder to ship (no {need})")
     if not name or not name.replace("_", "").replace("-", "").isalnum():
         raise UserError(f"agent name '{name}': use letters, digits, '-' and '_' only")
-    policy = run / "best.zip" if (run / "best.zip").is_file() and not final else run / "policy.zip"
-    if not policy.is_file():
-        raise UserError(f"{run}: no {'final policy.zip' if final else 'best.zip or policy.zip'} to ship")
+    if final and step is not None:
+        raise UserError("agents ship: --final and --step name different policies; give one of them")
+    if step is not None:
+        policy = run / EVALUATED_DIR / f"{step}.zip"
+        if not policy.is_file():
+            kept = sorted(int(p.stem) for p in (run / EVALUATED_DIR).glob("*.zip") if p.stem.isdigit())
+            raise UserError(f"{run}: no kept policy {EVALUATED_DIR}/{step}.zip to ship (kept steps: {kept or 'none'})")
+    else:
+        policy = run / "best.zip" if (run / "best.zip").is_file() and not final else run / "policy.zip"
+        if not policy.is_file():
+            raise UserError(f"{run}: no {'final policy.zip' if final else 'best.zip or policy.zip'} to ship")
     for what, path in (("policy", policy), ("checkpoint", run / "checkpoints" / "last.zip")):
         load_model(path, what)  # a damaged file is not shipped
     dest = Path(agents_dir) / name
@@ -69,7 +81,7 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = Fals
             shutil.copy2(run / rel, tmp / rel)
     for old in (run / "logs").glob("progress*.csv"):
         shutil.copy2(old, tmp / old.name)
-    write_text_atomic(tmp / AGENT_MARK, json.dumps({"shipped_from": str(run), "policy": policy.name}))
+    write_text_atomic(tmp / AGENT_MARK, json.dumps({"shipped_from": str(run), "policy": policy.relative_to(run).as_posix()}))
     if (dest / "README.md").is_file():
         shutil.copy2(dest / "README.md", tmp / "README.md")
     shutil.rmtree(dest, ignore_errors=True)
