@@ -1,0 +1,8 @@
+- adapt=uph
+- algo=dagger
+- controller=snmpc
+- disturbance=paper
+- oracle.noise=sampled
+- oracle.objective=e_lat
+- algo.iterations=1
+- tag=il-uph-sampled-e_lat-bc
