@@ -499,10 +499,11 @@ def test_a_shipped_agent_folder_resumes_training(tiny_training, tmp_path):
 
 
 def test_an_agent_shipped_with_a_kept_policy_keeps_it_through_a_resume(tiny_training, tmp_path):
-    """``ship(step=N)`` ships ``evaluated/N.zip`` (what ``agents select`` ranks first); a resumed training writes its
-    final policy beside it instead of over it. A step that was not kept, or both ``final`` and ``step``, is refused."""
+    """``ship(step=N)`` ships ``evaluated/N.zip`` (what ``agents select`` ranks first); a resumed training (which saves
+    as ``policy_files`` names, as the test above runs) writes its best and final policies beside it instead of over it.
+    A step that was not kept, or both ``final`` and ``step``, is refused."""
     from asnmpc.errors import UserError
-    from asnmpc.experiments.agents import ship
+    from asnmpc.experiments.agents import policy_files, ship
 
     run = _copy(tiny_training[0], tmp_path)
     with pytest.raises(UserError, match=r"no kept policy evaluated/5.zip to ship \(kept steps: \[0, 16\]\)"):
@@ -514,10 +515,9 @@ def test_an_agent_shipped_with_a_kept_policy_keeps_it_through_a_resume(tiny_trai
     kept = (run / "evaluated" / "0.zip").read_bytes()
     assert (agent / "policy.zip").read_bytes() == kept != (run / "policy.zip").read_bytes()
     assert json.loads((agent / "agent.json").read_text())["policy"] == "evaluated/0.zip"
-    r = _train(tmp_path, "--resume", str(agent), "--steps", "24")
-    assert r.returncode == 0, r.stderr
-    assert (agent / "policy.zip").read_bytes() == kept and (agent / "final.zip").is_file()
-    assert f"policy: {agent / 'final.zip'}" in " ".join(r.stdout.split())
+    assert policy_files(agent) == ("best.zip", "final.zip")
+    assert policy_files(ship(run, "tiny-best", tmp_path / "agents")) == ("policy.zip", "final.zip")
+    assert policy_files(ship(run, "tiny-final", tmp_path / "agents", final=True)) == policy_files(run) == ("best.zip", "policy.zip")
 
 
 @pytest.mark.parametrize("redraw", ["episode", "period"])
