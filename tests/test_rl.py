@@ -498,10 +498,10 @@ def test_a_shipped_agent_folder_resumes_training(tiny_training, tmp_path):
     assert (agent / "policy.zip").read_bytes() == shipped and (agent / "final.zip").is_file() and not (agent / "best.zip").exists()
 
 
-def test_an_agent_shipped_with_a_kept_policy_keeps_it_through_a_resume(tiny_training, tmp_path):
-    """``ship(step=N)`` ships ``evaluated/N.zip`` (what ``agents select`` ranks first); a resumed training (which saves
-    as ``policy_files`` names, as the test above runs) writes its best and final policies beside it instead of over it.
-    A step that was not kept, or both ``final`` and ``step``, is refused."""
+def test_shipping_a_kept_policy_names_the_files_a_resume_writes_beside_it(tiny_training, tmp_path):
+    """``ship(step=N)`` ships ``evaluated/N.zip`` (what ``agents select`` ranks first). A resumed training saves under
+    the names ``policy_files`` gives (the test above runs one), so its best and final policies go beside the shipped
+    one, not over it. A step that was not kept, or both ``final`` and ``step``, is refused."""
     from asnmpc.errors import UserError
     from asnmpc.experiments.agents import policy_files, ship
 
