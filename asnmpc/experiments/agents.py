@@ -15,7 +15,7 @@ from asnmpc.errors import UserError, read_json
 from asnmpc.rl.policy import LAYOUT, load_model
 from asnmpc.rl.records import (DATASET, FITS, MONITOR_HEADER_LINES, PLATEAU_MIN_STEPS, PLATEAU_WINDOW, PROGRESS, Plateau, plateau,
                                 steps_per_hour)
-from asnmpc.rl.selection import EVALUATED_DIR
+from asnmpc.rl.selection import EVALUATED_DIR, kept_policies
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 # What a shipped agent holds besides policy.zip (the run's best.zip, else its final policy), each if present: a PPO
@@ -63,7 +63,7 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = Fals
     if step is not None:
         policy = run / EVALUATED_DIR / f"{step}.zip"
         if not policy.is_file():
-            kept = sorted(int(p.stem) for p in (run / EVALUATED_DIR).glob("*.zip") if p.stem.isdigit())
+            kept = list(kept_policies(run))
             raise UserError(f"{run}: no kept policy {EVALUATED_DIR}/{step}.zip to ship (kept steps: {kept or 'none'})")
     else:
         policy = run / "best.zip" if (run / "best.zip").is_file() and not final else run / "policy.zip"

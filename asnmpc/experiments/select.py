@@ -19,7 +19,7 @@ from asnmpc.errors import UserError
 from asnmpc.experiments.config import load_config
 from asnmpc.experiments.evaluate import execute, open_study, seed_range, write_tables
 from asnmpc.experiments.jobs import Job, validate
-from asnmpc.rl.selection import EVALUATED_DIR
+from asnmpc.rl.selection import EVALUATED_DIR, kept_policies
 
 CANDIDATE = "step-"  # a candidate's label: this and its step
 AGENT_CONTROLLER = "asnmpc"  # the controller every candidate runs as, with its own policy file
@@ -28,11 +28,11 @@ REFERENCE_CONTROLLER = AGENT_CONTROLLER  # the default reference: the shipped bo
 
 def candidates(run: Path, from_step: int = 0) -> dict[int, Path]:
     """The kept policies of ``run`` from ``from_step`` on, by step."""
-    kept = {int(p.stem): p for p in (Path(run) / EVALUATED_DIR).glob("*.zip") if p.stem.isdigit() and int(p.stem) >= from_step}
+    kept = {step: p for step, p in kept_policies(run).items() if step >= from_step}
     if not kept:
         raise UserError(f"{run}: no kept policies from step {from_step} on in {EVALUATED_DIR}/ "
                         "(expected a training run with ppo.keep_evaluated=true)")
-    return dict(sorted(kept.items()))
+    return kept
 
 
 def selection_jobs(kept: dict[int, Path], scenarios: list[str], track: str, seeds: list[int], reference: str = REFERENCE_CONTROLLER) -> list[Job]:

@@ -49,6 +49,11 @@ class SelectionScore:
 EVALUATED_DIR = "evaluated"  # in a training folder with ppo.keep_evaluated: each evaluated policy, by its step
 
 
+def kept_policies(folder: Path) -> dict[int, Path]:
+    """The policies kept in ``folder``'s ``evaluated/`` (``<step>.zip``), by step, in order."""
+    return dict(sorted((int(p.stem), p) for p in (Path(folder) / EVALUATED_DIR).glob("*.zip") if p.stem.isdigit()))
+
+
 class SeededEval(EvalCallback):
     """SB3's evaluation callback, run on the same seeds at every evaluation so that the results compare.
 
