@@ -50,7 +50,22 @@ def window_at(track: Track, s: np.ndarray, psi: float, dt: float, v: np.ndarray 
     return w.turned(w.turns_to(psi))
 
 
-class ArcLengthPlanner:
+class _ProjectingPlanner:
+    """A planner whose only state is its ``projector``'s (the windows it keeps are those its inputs give)."""
+
+    projector: Projector
+
+    def reset(self) -> None:
+        self.projector.reset()
+
+    def snapshot(self) -> dict:
+        return self.projector.snapshot()
+
+    def restore(self, snap: dict) -> None:
+        self.projector.restore(snap)
+
+
+class ArcLengthPlanner(_ProjectingPlanner):
     """The authors' reference window: from the race-line point nearest to the vehicle, walk forward
     along the line at its reference speed until the elapsed time exceeds the horizon T_p = (n - 1) dt,
     then place the ``n_points`` evenly by arc length over that stretch.
@@ -84,16 +99,6 @@ class ArcLengthPlanner:
         self._line: ReferenceWindow | None = None  # the window of the ends ``_key``, its yaw along the line
         self._last: tuple[int, ReferenceWindow] | None = None  # its last turns and the window turned by them
 
-    def reset(self) -> None:
-        self.projector.reset()
-
-    def snapshot(self) -> dict:
-        """Its state: its projector's (the windows it keeps are those its inputs give)."""
-        return self.projector.snapshot()
-
-    def restore(self, snap: dict) -> None:
-        self.projector.restore(snap)
-
     def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None, s_proj: float | None = None) -> ReferenceWindow:
         """The window from the line point nearest to (x_pos, y_pos); ``v`` is not used. ``s_proj``: the arc
         length (m) of the position's projection when the caller has it already."""
@@ -125,7 +130,7 @@ def _read_only(w: ReferenceWindow) -> ReferenceWindow:
     return w
 
 
-class Planner:
+class Planner(_ProjectingPlanner):
     """Emulates a motion planner that publishes the race line ahead of the vehicle in time steps.
 
     Without ``a_max`` the window is the race line timed at its reference speed from the closest
@@ -152,16 +157,6 @@ class Planner:
         # The re-timed window never reaches further than the line's top speed over the window.
         reach = 1.05 * (n_points - 1) * dt * float(np.max(track.v_ref)) + 1.0
         self._grid = np.linspace(0.0, reach, grid_points)
-
-    def reset(self) -> None:
-        self.projector.reset()
-
-    def snapshot(self) -> dict:
-        """Its state: its projector's (the windows it keeps are those its inputs give)."""
-        return self.projector.snapshot()
-
-    def restore(self, snap: dict) -> None:
-        self.projector.restore(snap)
 
     def window(self, x_pos: float, y_pos: float, psi: float, v: float | None = None, s_proj: float | None = None) -> ReferenceWindow:
         """Reference from the closest race-line point, re-timed from speed ``v`` (m/s) when the planner
