@@ -61,10 +61,10 @@ def ship(run: Path, name: str, agents_dir: Path = AGENTS_DIR, final: bool = Fals
     if final and step is not None:
         raise UserError("agents ship: --final and --step name different policies; give one of them")
     if step is not None:
-        policy = run / EVALUATED_DIR / f"{step}.zip"
-        if not policy.is_file():
-            kept = list(kept_policies(run))
-            raise UserError(f"{run}: no kept policy {EVALUATED_DIR}/{step}.zip to ship (kept steps: {kept or 'none'})")
+        kept = kept_policies(run)
+        if step not in kept:
+            raise UserError(f"{run}: no kept policy {EVALUATED_DIR}/{step}.zip to ship (kept steps: {list(kept) or 'none'})")
+        policy = kept[step]
     else:
         policy = run / "best.zip" if (run / "best.zip").is_file() and not final else run / "policy.zip"
         if not policy.is_file():
