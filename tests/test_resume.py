@@ -95,10 +95,15 @@ def test_a_killed_training_resumes_to_the_uninterrupted_policy(tmp_path):
     assert json.loads(state().read_text())["num_timesteps"] == 40
 
     # The same network and optimizer state, bit for bit, as the training that was never interrupted ...
-    (model, resumed), (_, uninterrupted) = _params(folder / "policy.zip"), _params(ref_folder / "policy.zip")
-    assert model.num_timesteps == 40 and resumed.keys() == uninterrupted.keys()
+    (model, resumed), (_, uninterrupted) = (_params(f / "checkpoints" / "last.zip") for f in (folder, ref_folder))
+    assert model.num_timesteps == 40 and resumed.keys() == uninterrupted.keys() and any(k.startswith("adam.") for k in resumed)
     for key, val in uninterrupted.items():
         assert torch.equal(resumed[key], val), key
+    # ... whose final policy.zip holds that network without Adam's moments, in less than half the checkpoint's bytes ...
+    final, network = _params(folder / "policy.zip")
+    assert final.policy.optimizer.state_dict()["state"] == {} and network.keys() == final.policy.state_dict().keys()
+    assert all(torch.equal(network[k], resumed[k]) for k in network)
+    assert (folder / "policy.zip").stat().st_size < (folder / "checkpoints" / "last.zip").stat().st_size / 2
     # ... and the same logs: episodes (wall-clock column aside) and evaluations, none twice.
     episodes = [pd.read_csv(f / "monitor.monitor.csv", skiprows=1).drop(columns="t") for f in (ref_folder, folder)]
     assert len(episodes[0]) >= 8

@@ -10,6 +10,7 @@ the environments' state would be lost.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import random
@@ -27,6 +28,7 @@ from asnmpc.errors import UserError, check_choice
 from asnmpc.rl.records import MONITOR_HEADER_LINES
 
 RESUME_ENTRY = "asnmpc_resume.json"  # an extra member of a checkpoint zip (SB3's loader reads only its own)
+OPTIMIZER_ENTRY = "policy.optimizer.pth"  # the member of SB3's zip with the optimizer's state dict
 CHECKPOINTS = {"last": "last.zip", "previous": "previous.zip"}  # train --resume RUN --from <key>
 
 
@@ -39,6 +41,24 @@ def save_model_atomic(model: PPO, path: Path, resume_state: dict | None = None) 
         if resume_state is not None:
             with zipfile.ZipFile(tmp, "a") as z:
                 z.writestr(RESUME_ENTRY, json.dumps(resume_state))
+
+    write_atomic(path, write)
+
+
+def save_policy_atomic(model: PPO, path: Path) -> None:
+    """Save the model as ``save_model_atomic`` does, less Adam's moments (two thirds of the file): a policy kept to be
+    evaluated or shipped (``evaluated/``, ``best.zip``, ``policy.zip``) is never resumed, which starts from
+    ``checkpoints/``, and a training that starts from it (``ppo.init_policy``) takes its parameters only. ``PPO.load``
+    reads it with a fresh optimizer."""
+    saved = io.BytesIO()
+    model.save(saved)
+    fresh = io.BytesIO()
+    torch.save({"state": {}, "param_groups": model.policy.optimizer.state_dict()["param_groups"]}, fresh)
+
+    def write(tmp: Path) -> None:
+        with zipfile.ZipFile(saved) as src, zipfile.ZipFile(tmp, "w") as dst:
+            for info in src.infolist():
+                dst.writestr(info, fresh.getvalue() if info.filename == OPTIMIZER_ENTRY else src.read(info))
 
     write_atomic(path, write)
 

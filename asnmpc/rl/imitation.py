@@ -131,7 +131,7 @@ def dagger(folder: Path, env: AsnmpcEnv, model, oracle: Oracle, s: DaggerSetting
     ``env``, labelled by ``oracle``; writes the data set (``dataset.parquet``), a row per fit (``dagger.csv``: labels,
     the fit's loss and the share of labels the policy reproduces), the policy after each fit (``evaluated/<labels>.zip``,
     as PPO keeps its evaluated ones, so that ``agents select`` judges the rounds) and ``policy.zip``. Returns the data set."""
-    from asnmpc.rl.checkpoint import episode_seed, save_model_atomic, write_state
+    from asnmpc.rl.checkpoint import episode_seed, save_model_atomic, save_policy_atomic, write_state
     from asnmpc.rl.selection import EVALUATED_DIR
 
     iteration, episode = read_position(folder)
@@ -166,7 +166,7 @@ def dagger(folder: Path, env: AsnmpcEnv, model, oracle: Oracle, s: DaggerSetting
             fits = pd.concat([fits, pd.DataFrame([{"iteration": it, "labels": len(data), "oracle_share": s.share(it),
                                                    "loss_nats": loss, "agreement": agree}])], ignore_index=True)
             write_atomic(folder / FITS, lambda p: fits.to_csv(p, index=False))
-            save_model_atomic(model, folder / EVALUATED_DIR / f"{len(data)}.zip")
+            save_policy_atomic(model, folder / EVALUATED_DIR / f"{len(data)}.zip")
             save_model_atomic(model, folder / "checkpoints" / "last.zip", {"iteration": it + 1, "num_timesteps": len(data)})
-    save_model_atomic(model, folder / "policy.zip")
+    save_policy_atomic(model, folder / "policy.zip")
     return data

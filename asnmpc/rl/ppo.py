@@ -27,7 +27,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from asnmpc.errors import UserError, read_json
 from asnmpc.rl.policy import load_model
 from asnmpc.rl.profile import RolloutClock, TimedCallback, TimedEnv, TimedVecEnv, TrainProfile
-from asnmpc.rl.checkpoint import AtomicCheckpoint, FreshEpisodes, resume_checkpoint, rewind_logs, save_model_atomic, set_rng_state
+from asnmpc.rl.checkpoint import AtomicCheckpoint, FreshEpisodes, resume_checkpoint, rewind_logs, save_policy_atomic, set_rng_state
 from asnmpc.rl.selection import SeededEval, SelectionScore
 from asnmpc.signals import StopRequest, deferred_stop, leave_signals_to_parent
 from asnmpc.threads import single_thread
@@ -134,7 +134,7 @@ def train(folder: Path, make_env: EnvFactory, n_envs: int, total_steps: int, ppo
             model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False)
         t_end = time.perf_counter()
         checkpoint.save()
-        save_model_atomic(model, folder / final_name)
+        save_policy_atomic(model, folder / final_name)
         if profile is not None:
             profile.add("checkpoints", time.perf_counter() - t_end)
         t_close = time.perf_counter()

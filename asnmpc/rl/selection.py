@@ -12,7 +12,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 
 from asnmpc.atomic import write_text_atomic
 from asnmpc.errors import read_json
-from asnmpc.rl.checkpoint import save_model_atomic
+from asnmpc.rl.checkpoint import save_policy_atomic
 from asnmpc.rl.records import append_eval_row
 
 
@@ -112,9 +112,9 @@ class SeededEval(EvalCallback):
             append_eval_row(self.folder / "eval.csv", [n, float(self.last_mean_reward), float(np.mean(e_lat)), int(early.sum()),
                                                         float(np.mean(violated)), float(np.mean(infeasible)), score])
             if self.keep_evaluated:
-                save_model_atomic(self.model, self.folder / EVALUATED_DIR / f"{n}.zip")
+                save_policy_atomic(self.model, self.folder / EVALUATED_DIR / f"{n}.zip")
             if score < self.best_score:
                 self.best_score = score
-                save_model_atomic(self.model, self.folder / self.best_name)
+                save_policy_atomic(self.model, self.folder / self.best_name)
                 write_text_atomic(self.folder / "eval.json", json.dumps({"best_score": score, "num_timesteps": n}))
         return keep_going
